@@ -16,3 +16,7 @@ foreach(_pkg fc_sim_node planner_node esc_tuner_node)
     "${CMAKE_CURRENT_BINARY_DIR}/launchers/${_pkg}" @ONLY)
   install(PROGRAMS "${CMAKE_CURRENT_BINARY_DIR}/launchers/${_pkg}" DESTINATION lib/${_pkg})
 endforeach()
+# The shipped maps, also where ROS tools look for a package's files
+# (get_package_share_directory). The simulator reads its package-data copy.
+install(DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/fc_sim_node/maps/" DESTINATION share/fc_sim_node/maps
+  FILES_MATCHING PATTERN "*.yaml")

@@ -47,17 +47,23 @@ def dither_cases():
                            **{k: round(statistics.fmean(r[k] for r in runs), 5) for k in runs[0]}}
 
 
+def dead_time_plant():
+    """A plant with a 4-min dead time: y_k = 0.8 J(theta_{k-1}) + 0.2 J(theta_k), no noise."""
+    last: list[float] = []
+
+    def plant(t_s, th):
+        j = 1.0 - (th[0] - OPT) ** 2
+        j_prev = last[0] if last else j
+        last[:] = [j]
+        return 0.8 * j_prev + 0.2 * j
+
+    return plant
+
+
 def phase_cases():
-    """4-min dead time plant: y_k = 0.8 J(theta_{k-1}) + 0.2 J(theta_k), no noise."""
+    """The dead-time plant under several phase compensations tau."""
     for tau_s in (0.0, 120.0, 150.0, 240.0, 360.0):
-        last = []
-
-        def plant(t_s, th):
-            j = 1.0 - (th[0] - OPT) ** 2
-            j_prev = last[0] if last else j
-            last[:] = [j]
-            return 0.8 * j_prev + 0.2 * j
-
+        plant = dead_time_plant()
         param = TunedParameter("planner_node", "gamma", 0.0, 1.0, 0.1, 0.002)
         trace = simulate(ExtremumSeeker([param], EscSettings(phase_delay_s=tau_s)), plant, 24 * 3600.0)
         yield {"bench": "phase", "delay_s": 240.0, "tau_s": tau_s, "hours": 24, "start": 0.1,

@@ -17,9 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from fc_harness.inprocess import RunSpec, run  # noqa: E402
+from fc_harness.inprocess import RunSpec, run
 
 
 def case(map_name: str, robots: int, hours: float, seed: int = 1) -> dict:

@@ -1,11 +1,22 @@
-"""Planner latency bench: one JSON line per (gamma) case on random dense blocks.
+"""Planner latency and plan-quality bench: one JSON line per (gamma) case on random dense blocks.
 
     python bench/bench_planner.py [--n 200] [--rows 8 --cols 8 --density 0.9] [--seed 1]
                                   [--time-budget S] [--max-expansions N] [--ros]
+                                  [--before OLD_SEARCH_PY] [--optimum-expansions N]
 
 Each line: gamma, n plans, median/p90/p99/max planning ms, median/max nodes
-expanded, statuses. Targets on one core: median <= 2 ms, p99 <= 50 ms; the
-service adds <= 1 ms at the median. Budgets default to plan_digout's.
+expanded, statuses, and for the plans a budget stopped (``stopped``) the
+mean and max of their proven bound ``cost / lower bound`` (``bound_ratio_*``).
+Targets on one core: median <= 2 ms, p99 <= 50 ms; the service adds <= 1 ms
+at the median. Budgets default to plan_digout's.
+
+``--optimum-expansions N`` also plans every request some version stopped
+early again with N expansions (and no time limit to speak of) and adds
+``over_optimum_mean`` / ``over_optimum_max``: cost over the optimum of the
+stopped plans (``optimum_unknown`` counts those whose optimum N expansions
+did not prove). ``--before PATH`` loads an older ``search.py`` and prints its
+lines too (``"version": "before"``, no bound ratios), planned in the same
+run, just before the current version's (``"version": "after"``).
 
 ``--ros`` starts ``python -m planner_node.node`` (same budgets, its own DDS
 domain, loopback discovery), sends the same requests to ``/plan_digout`` and
@@ -15,12 +26,12 @@ times each call round trip; each line then also has ``inproc_median_ms``
 ``node_planning_median_ms`` (the planning time the node reports) and
 ``paired_overhead_median_ms`` (median of round trip minus the node's own
 planning time, request by request). Exit code 1 when the node does not
-come up.
-"""
+come up."""
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import inspect
 import json
 import math
@@ -31,15 +42,11 @@ import sys
 import time
 from collections import Counter
 from dataclasses import replace
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from planner_node.plan import FREE, CostWeights, DigoutRequest  # noqa: E402
-from planner_node.search import plan_digout  # noqa: E402
+from fc_digout.plan import FREE, CostWeights, DigoutRequest, Plan, PlanStatus
+from planner_node.search import plan_digout, plan_with_bound
 
 GAMMAS = {"low": 0.5, "mid": 4.0, "high": 20.0}
-ROOT = Path(__file__).resolve().parents[1]
 SERVICE = "/plan_digout"
 _DEFAULTS = inspect.signature(plan_digout).parameters
 
@@ -86,17 +93,62 @@ def summarise(times_ms: list[float], nodes: list[int]) -> dict:
     }
 
 
-def run_case(requests: list[DigoutRequest], weights: CostWeights, **budgets) -> dict:
-    """Plan every request in process (``budgets`` go to ``plan_digout``);
-    wall time per call as seen by the caller."""
-    times, nodes, statuses = [], [], Counter()
+def run_case(requests: list[DigoutRequest], weights: CostWeights, planner=plan_with_bound,
+             **budgets) -> tuple[dict, list[tuple[Plan, float]]]:
+    """Plan every request in process with ``planner`` (``plan_with_bound``'s
+    signature; ``budgets`` go to it); wall time per call as seen by the
+    caller. The summary and each ``(plan, lower bound)``."""
+    times, nodes, statuses, results = [], [], Counter(), []
     for request in requests:
         started = time.perf_counter()
-        plan = plan_digout(request, weights, **budgets)
+        plan, lower = planner(request, weights, **budgets)
         times.append((time.perf_counter() - started) * 1e3)
         nodes.append(plan.nodes_expanded)
         statuses[plan.status.name] += 1
-    return {**summarise(times, nodes), "statuses": dict(statuses)}
+        results.append((plan, lower))
+    return {**summarise(times, nodes), "statuses": dict(statuses)}, results
+
+
+def load_planner(path: str):
+    """``plan_with_bound``-like planner from an older ``search.py`` at
+    ``path``: its own ``plan_with_bound`` if it has one, else its
+    ``plan_digout`` with a NaN bound."""
+    spec = importlib.util.spec_from_file_location("bench_search_before", path)
+    if spec is None or spec.loader is None:
+        raise RuntimeError(f"cannot load {path}")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    if hasattr(module, "plan_with_bound"):
+        return module.plan_with_bound
+    return lambda request, weights, **budgets: (module.plan_digout(request, weights, **budgets), math.nan)
+
+
+def optima(requests: list[DigoutRequest], weights: CostWeights, indices: set[int],
+           max_expansions: int) -> dict[int, float | None]:
+    """Optimum cost of the requests at ``indices`` (None when
+    ``max_expansions`` expansions do not prove it)."""
+    out: dict[int, float | None] = {}
+    for i in sorted(indices):
+        plan = plan_digout(requests[i], weights, max_expansions=max_expansions, time_budget_s=1e6)
+        out[i] = plan.cost if plan.status == PlanStatus.OK else None
+    return out
+
+
+def quality(results: list[tuple[Plan, float]], optimum: dict[int, float | None]) -> dict:
+    """Plan quality of the stopped plans: how many, their proven bound
+    ratios (cost / lower bound), and cost over the optimum where known."""
+    stopped = [i for i, (plan, _) in enumerate(results) if plan.status != PlanStatus.OK]
+    line: dict = {"stopped": len(stopped)}
+    bounds = [results[i][0].cost / results[i][1] for i in stopped if results[i][1] > 0]
+    if bounds:
+        line.update(bound_ratio_mean=round(sum(bounds) / len(bounds), 3), bound_ratio_max=round(max(bounds), 3))
+    over = [results[i][0].cost / optimum[i] for i in stopped if optimum.get(i)]
+    if over:
+        line.update(over_optimum_mean=round(sum(over) / len(over), 3), over_optimum_max=round(max(over), 3))
+    if optimum:
+        line["optimum_unknown"] = sum(1 for i in stopped if i in optimum and optimum[i] is None)
+    return line
 
 
 class RosPlanner:
@@ -115,17 +167,18 @@ class RosPlanner:
                       "-p", f"time_budget_ms:={time_budget_s * 1e3!r}"]
         self._timeout_s = timeout_s
 
-    def __enter__(self) -> "RosPlanner":
+    def __enter__(self) -> RosPlanner:
         import rclpy
-        from msgs_schema.srv import PlanDigout
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
 
+        from msgs_schema.srv import PlanDigout
+
         env = {**os.environ, "ROS_DOMAIN_ID": str(random.SystemRandom().randint(1, 200)),
-               "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "PYTHONPATH": str(ROOT)}
+               "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
         os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-        self._proc = subprocess.Popen([sys.executable, "-m", "planner_node.node", *self._args],
-                                      env=env, cwd=ROOT, stdout=subprocess.DEVNULL)
+        self._proc = subprocess.Popen([sys.executable, "-P", "-m", "planner_node.node", *self._args],
+                                      env=env, stdout=subprocess.DEVNULL)
         self._context = Context()
         rclpy.init(context=self._context)
         self._node = rclpy.create_node("bench_planner_client", context=self._context)
@@ -197,33 +250,49 @@ def main(argv: list[str] | None = None) -> int:
                         help="seconds per plan")
     parser.add_argument("--max-expansions", type=int, default=_DEFAULTS["max_expansions"].default)
     parser.add_argument("--ros", action="store_true", help="also plan through the ROS service")
+    parser.add_argument("--before", metavar="SEARCH_PY", help="an older search.py to compare, same run")
+    parser.add_argument("--optimum-expansions", type=int, default=0,
+                        help="expansions to find the optimum of the stopped plans (0: skip)")
     args = parser.parse_args(argv)
     requests = random_requests(args.n, args.rows, args.cols, args.density, args.seed)
     budgets = {"time_budget_s": args.time_budget, "max_expansions": args.max_expansions}
+    versions = {"after": plan_with_bound}
+    if args.before:
+        versions = {"before": load_planner(args.before), **versions}
     if not args.ros:
-        _run(args, requests, budgets, None)
+        _run(args, requests, budgets, versions, None)
         return 0
     try:
         with RosPlanner(args.max_expansions, args.time_budget) as ros:
-            _run(args, requests, budgets, ros)
+            _run(args, requests, budgets, versions, ros)
     except RuntimeError as err:
         print(f"bench_planner: {err}", file=sys.stderr)
         return 1
     return 0
 
 
-def _run(args, requests: list[DigoutRequest], budgets: dict, ros: RosPlanner | None) -> None:
-    """Print one JSON line per gamma case: in process, then (with ``ros``)
-    through the service, with the in-process median of the same run."""
+def _run(args, requests: list[DigoutRequest], budgets: dict, versions: dict, ros: RosPlanner | None) -> None:
+    """Print one JSON line per gamma case and version: in process, then
+    (with ``ros``, current version only) through the service, with the
+    in-process median of the same run; quality figures as the module
+    docstring says."""
     for label, gamma in GAMMAS.items():
         weights = CostWeights(1.0, 1.0, gamma)
-        line = {"case": label, "gamma": gamma, "rows": args.rows, "cols": args.cols,
-                "density": args.density, **budgets, **run_case(requests, weights, **budgets)}
+        runs = {name: run_case(requests, weights, planner, **budgets) for name, planner in versions.items()}
+        stopped = {i for _, results in runs.values() for i, (plan, _) in enumerate(results)
+                   if plan.status != PlanStatus.OK}
+        optimum = optima(requests, weights, stopped, args.optimum_expansions) if args.optimum_expansions else {}
+        for name, (summary, results) in runs.items():
+            line = {"case": label, "gamma": gamma, "version": name, "rows": args.rows, "cols": args.cols,
+                    "density": args.density, **budgets, **summary, **quality(results, optimum)}
+            print(json.dumps(line), flush=True)
         if ros is not None:
-            inproc = line["median_ms"]
-            line.update(mode="ros", **run_case_ros(ros, [replace(r, weights=weights) for r in requests]))
-            line.update(inproc_median_ms=inproc, overhead_median_ms=round(line["median_ms"] - inproc, 3))
-        print(json.dumps(line), flush=True)
+            line = {"case": label, "gamma": gamma, "version": "after", "rows": args.rows, "cols": args.cols,
+                    "density": args.density, **budgets, "mode": "ros",
+                    **run_case_ros(ros, [replace(r, weights=weights) for r in requests]),
+                    "inproc_median_ms": runs["after"][0]["median_ms"]}
+            line["overhead_median_ms"] = round(line["median_ms"] - line["inproc_median_ms"], 3)
+            print(json.dumps(line), flush=True)
 
 
 if __name__ == "__main__":

@@ -16,18 +16,15 @@ import argparse
 import cProfile
 import functools
 import json
-import os
 import pstats
 import resource
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-from fc_sim_node.floor import load_floor  # noqa: E402
-from fc_sim_node.simulation import SimConfig, Simulation  # noqa: E402
-from planner_node.plan import CostWeights  # noqa: E402
-from planner_node.search import plan_digout  # noqa: E402
+from fc_digout.plan import CostWeights
+from fc_sim_node.floor import load_floor
+from fc_sim_node.simulation import SimConfig, Simulation
+from planner_node.search import plan_digout
 
 
 def run_case(map_name: str, robots: int, hours: float, gamma: float, rho: float, seed: int = 1) -> dict:
@@ -41,7 +38,8 @@ def run_case(map_name: str, robots: int, hours: float, gamma: float, rho: float,
     return {
         "map": map_name, "robots": robots, "sim_hours": hours, "wall_s": round(wall, 2),
         "sim_s_per_wall_s": round(hours * 3600.0 / wall, 1), "events": s["events"],
-        "events_per_s": round(s["events"] / wall), "peak_mem_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+        "events_per_s": round(s["events"] / wall),
+        "peak_mem_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
         "planner_calls": s["planner_calls"], "planner_ms": round(s["planner_ms"]), "completed": s["completed"],
     }
 

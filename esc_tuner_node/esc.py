@@ -305,9 +305,8 @@ class ExtremumSeeker:
 
     def _step(self, dt_s: float, y_n: float) -> None:
         s = self.settings
-        if self._y_prev is None:
-            self._y_prev = y_n
-        self._y_hp = self._high_pass(y_n, 1.0 / (1.0 + dt_s / s.tau_h_s))
+        y_prev = y_n if self._y_prev is None else self._y_prev
+        self._y_hp = self._high_pass(y_n, y_prev, 1.0 / (1.0 + dt_s / s.tau_h_s))
         self._y_prev = y_n
         alpha_l = (dt_s / s.tau_l_s) / (1.0 + dt_s / s.tau_l_s)
         beta = dt_s / (s.dither_tau_s + dt_s)
@@ -321,9 +320,9 @@ class ExtremumSeeker:
                 e = self._envelope[i]
                 self._envelope[i] = target if target > e else e + beta * (target - e)
 
-    def _high_pass(self, y_n: float, h: float) -> float:
+    def _high_pass(self, y_n: float, y_prev: float, h: float) -> float:
         """Backward-Euler high-pass of the normalised throughput."""
-        return h * (self._y_hp + y_n - self._y_prev)
+        return h * (self._y_hp + y_n - y_prev)
 
     def _demodulator(self, p: TunedParameter, t_k_s: float) -> float:
         """Demodulation signal for the interval that started at ``t_k_s``."""

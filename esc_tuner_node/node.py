@@ -13,8 +13,10 @@ has ``<name>.node``, ``.lower``, ``.upper``, ``.initial``, ``.omega`` and
 update and a restarted tuner resumes from it.
 
 Inputs it ignores, with a warning: NaN or negative throughput, windows older
-than the last update (stale), and an interval with missing windows (the
-update holds: no law step, parameters unchanged, state still published).
+than the last update (stale), and an interval its windows do not cover
+(:func:`esc_tuner_node.throughput.interval_throughput`: a missing window, or
+one that straddles the interval's start). Such an update holds: no law step,
+parameters unchanged, state still published.
 """
 
 from __future__ import annotations
@@ -27,7 +29,6 @@ import time
 from pathlib import Path
 
 import rclpy
-from msgs_schema.msg import EscParameter, EscState, Throughput
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -35,11 +36,13 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from esc_tuner_node.esc import EscSettings, ExtremumSeeker, ParameterState, TunedParameter
+from esc_tuner_node.throughput import TIME_EPS_S, interval_throughput
 from esc_tuner_node.tuned import BUILTIN, Builtin, omega_for
 from fc_ros.launch import StartupError, run_node
 from fc_ros.params import ParamSpec, declare, values
+from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
 from fc_ros.time import to_msg, to_s
-from fc_sim_node.node import LATCHED_QOS, THROUGHPUT_QOS
+from msgs_schema.msg import EscParameter, EscState, Throughput
 
 PARAMS = (
     ParamSpec("active", True, "Set the parameters (false: the fixed policy, measuring only)", read_only=True),
@@ -101,7 +104,7 @@ class EscTunerNode(Node):
         self._dt_s = p["dt_s"]
         self._t_k = self._seeker.t_s  # start of the interval being measured
         self._update_index = round(self._t_k / self._dt_s)
-        self._windows: dict[float, tuple[float, int]] = {}  # t_end -> (window length s, completed)
+        self._windows: dict[float, dict] = {}  # t_end -> window row (t_start, t_end, completed)
         self._pending: dict[str, tuple[object, list[int], float]] = {}  # node -> (future, param idx, t sent)
         self._results: dict[int, tuple[bool, str]] = {}
         self._inflight: tuple[float, float] | None = None  # (t_k, y) of an update whose sets are pending
@@ -216,32 +219,32 @@ class EscTunerNode(Node):
         if not math.isfinite(msg.rate_per_hour) or msg.rate_per_hour < 0 or t_end <= t_start:
             self.get_logger().warning(f"ignoring a bad throughput window ending at t={t_end:g} s")
             return
-        if t_end <= self._t_k + 1e-6 or t_end in self._windows:
+        if t_end <= self._t_k + TIME_EPS_S or t_end in self._windows:
             self._stale += 1
             if self._stale == 1 or self._stale % 100 == 0:
                 self.get_logger().warning(f"ignoring stale throughput windows ({self._stale} so far)")
             return
-        self._windows[t_end] = (t_end - t_start, msg.completed)
+        self._windows[t_end] = {"t_start": t_start, "t_end": t_end, "completed": msg.completed}
         self._maybe_update()
 
     def _maybe_update(self) -> None:
         """Run every update whose interval has been measured, one at a time."""
-        while self._inflight is None and self._windows and max(self._windows) >= self._t_k + self._dt_s - 1e-6:
-            t_k, t_next = self._t_k, self._t_k + self._dt_s
-            inside = [w for t, w in self._windows.items() if t <= t_next + 1e-6]
-            self._windows = {t: w for t, w in self._windows.items() if t > t_next + 1e-6}
+        while self._inflight is None and self._windows and max(self._windows) >= self._t_k + self._dt_s - TIME_EPS_S:
+            t_k, t_next = self._t_k, self._t_k + self._dt_s  # y_k: the windows inside [t_k, t_next] only
+            ended = [w for t, w in self._windows.items() if t <= t_next + TIME_EPS_S]
+            self._windows = {t: w for t, w in self._windows.items() if t > t_next + TIME_EPS_S}
             self._t_k = t_next
             self._update_index += 1
             self._results = {}
-            covered_s = sum(length for length, _ in inside)
-            if covered_s < self._dt_s - 1e-6:
+            measured = interval_throughput(ended, t_k, t_next)
+            if not measured.covers(self._dt_s):
                 self.get_logger().warning(
-                    f"update at t={t_next:g} s held: windows cover {covered_s:g} of {self._dt_s:g} s")
+                    f"update at t={t_next:g} s held: windows cover {measured.covered_s:g} of {self._dt_s:g} s")
                 if self._p["active"]:
                     self._seeker.hold(t_next)
                 self._publish(t_next, math.nan, hold_reason="missing throughput windows")
                 continue
-            y = sum(completed for _, completed in inside) * 3600.0 / covered_s
+            y = measured.rate_per_hour
             if not self._p["active"]:
                 self._publish(t_next, y)
                 continue

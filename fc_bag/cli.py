@@ -12,7 +12,7 @@ one-line ``fc-bag: error: ...`` on stderr.
 
 import argparse
 import sys
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 from fc_bag.export import export
 from fc_bag.player import add_arguments, play
@@ -23,7 +23,7 @@ from fc_bag.recover import recover
 def _info(args):
     info = Bag(args.bag).info
     start = "-" if info.start_ns is None else datetime.fromtimestamp(
-        info.start_ns / 1e9, tz=timezone.utc).isoformat(timespec="milliseconds")
+        info.start_ns / 1e9, tz=UTC).isoformat(timespec="milliseconds")
     state = "yes (footer and summary)" if info.complete else (
         f"no (no footer; readable up to {info.stop_reason or 'end of file'}; "
         "run fc-bag recover)")

@@ -14,7 +14,8 @@ Plots (each only when its topic has messages), x axis sim time in hours:
 per station).
 
 Messages are deserialized with the installed generated types (rclpy's
-serialization, no node); topics whose type is not installed, or whose
+serialization, no node, imported by :func:`export` only: :func:`flatten` and
+:func:`csv_name` need no ROS); topics whose type is not installed, or whose
 messages the installed type cannot deserialize (the definition changed since
 recording), are skipped and reported, with no CSV written for them.
 """
@@ -24,8 +25,6 @@ import csv
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
-
-from rclpy.serialization import deserialize_message
 
 from fc_bag import schema
 from fc_bag.reader import Bag, BagError
@@ -162,6 +161,8 @@ def export(bag_path, out_dir, *, force=False):
     message, or an existing non-empty ``out_dir`` without ``force`` (which
     overwrites files of the same names only).
     """
+    from rclpy.serialization import deserialize_message
+
     bag = Bag(bag_path)
     if not bag.info.complete and bag.info.message_count == 0:
         raise BagError(f"{bag.info.mcap_path}: no readable message before "

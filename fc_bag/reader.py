@@ -6,9 +6,10 @@ first unreadable record, so every whole chunk before it is available.
 """
 
 import struct
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator, NamedTuple, Optional
+from typing import NamedTuple
 
 from mcap.exceptions import EndOfFile
 from mcap.reader import make_reader
@@ -46,13 +47,13 @@ class BagInfo:
     """What a bag holds. ``complete`` is True when the file ends with its footer;
     ``stop_reason`` says why a scan of an incomplete file ended."""
     mcap_path: Path
-    bag_dir: Optional[Path]
+    bag_dir: Path | None
     topics: dict = field(default_factory=dict)
-    start_ns: Optional[int] = None
-    end_ns: Optional[int] = None
+    start_ns: int | None = None
+    end_ns: int | None = None
     complete: bool = False
-    stop_reason: Optional[str] = None
-    rosbag2_metadata: Optional[str] = None
+    stop_reason: str | None = None
+    rosbag2_metadata: str | None = None
 
     @property
     def message_count(self):

@@ -16,6 +16,13 @@ depth 1000) and ``/clock`` best effort (matches any clock publisher); other
 topics adapt to the publishers present when subscribing, like rosbag2
 (reliable only if every publisher is, transient-local likewise), and default
 to reliable/volatile when none is known yet.
+
+A topic enters the bag (its channel, with ``offered_qos_profiles``) once it
+has a publisher: at subscription if one is known, else when the graph shows
+one (checked every ``discovery_period_s``) or its first message arrives,
+whichever comes first. The channel then carries the QoS of the publishers
+seen at that moment, as rosbag2 records them. A topic never published is not
+in the bag.
 """
 
 import argparse
@@ -25,8 +32,7 @@ import time
 
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_parameter_events)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_parameter_events
 from rclpy.utilities import remove_ros_args
 
 from fc_bag import metadata as md
@@ -57,18 +63,21 @@ def request_qos(topic, offered):
 
 class Recorder:
     """Subscribe ``node`` to ``topics`` ({name: 'pkg/msg/Type'}) or, if None, to every
-    topic discovered (checked every ``discovery_period_s`` of wall time), writing
-    into ``writer``. Topics whose type is not installed are skipped."""
+    topic discovered, writing into ``writer``; the graph is checked every
+    ``discovery_period_s`` of wall time. Topics whose type is not installed are
+    skipped."""
 
     def __init__(self, node, writer, topics=None, *, discovery_period_s=0.25,
                  flush_check_period_s=0.2):
         self._node = node
         self._writer = writer
         self._subscriptions = {}
+        self._unpublished = {}  # name -> type: subscribed, not in the bag until a publisher shows
+        self._record_all = topics is None
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         node.create_timer(flush_check_period_s, writer.maybe_flush, clock=steady)
-        if topics is None:
-            node.create_timer(discovery_period_s, self.discover, clock=steady)
+        node.create_timer(discovery_period_s, self._watch_graph, clock=steady)
+        if self._record_all:
             self.discover()
         else:
             for name, type_name in topics.items():
@@ -85,6 +94,23 @@ class Recorder:
             if name not in self._subscriptions and len(types) == 1:
                 self._subscribe(name, types[0])
 
+    def _watch_graph(self):
+        """Subscribe to new topics (recording all), and put the subscribed topics
+        that now have a publisher into the bag."""
+        if self._record_all:
+            self.discover()
+        for name in list(self._unpublished):
+            offered = self._offered(name)
+            if offered:
+                self._add_to_bag(name, offered)
+
+    def _offered(self, name):
+        return [info.qos_profile for info in self._node.get_publishers_info_by_topic(name)]
+
+    def _add_to_bag(self, name, offered):
+        self._writer.add_topic(name, self._unpublished.pop(name),
+                               md.dump_qos_profiles(profile_to_dict(p) for p in offered))
+
     def _subscribe(self, name, type_name):
         try:
             msg_type = import_type(type_name)
@@ -92,14 +118,17 @@ class Recorder:
             self._node.get_logger().warning(f"not recording {name}: type {type_name} unknown")
             self._subscriptions[name] = None
             return
-        offered = [info.qos_profile for info in self._node.get_publishers_info_by_topic(name)]
-        self._writer.add_topic(
-            name, type_name, md.dump_qos_profiles(profile_to_dict(p) for p in offered))
+        offered = self._offered(name)
+        self._unpublished[name] = type_name
+        if offered:
+            self._add_to_bag(name, offered)
         self._subscriptions[name] = self._node.create_subscription(
             msg_type, name, functools.partial(self._on_message, name),
             request_qos(name, offered), raw=True)
 
     def _on_message(self, topic, data, info):
+        if topic in self._unpublished:  # a publisher the last graph check did not show yet
+            self._add_to_bag(topic, self._offered(topic))
         self._writer.write(topic, data, self._node.get_clock().now().nanoseconds,
                            info.get("source_timestamp"))
 

@@ -12,7 +12,6 @@ import os
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
 
 import yaml
 
@@ -28,8 +27,8 @@ class RecoverReport:
     mcap_path: Path
     was_complete: bool
     kept: dict = field(default_factory=dict)
-    stop_reason: Optional[str] = None
-    backup_path: Optional[Path] = None
+    stop_reason: str | None = None
+    backup_path: Path | None = None
     duration_ns: int = 0
 
     @property

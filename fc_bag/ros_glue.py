@@ -4,20 +4,12 @@
 ``profile_to_dict`` / ``dict_to_profile`` convert between rclpy QoS profiles
 and the rosbag2 serialisation of ``fc_bag.metadata.qos_profile``;
 ``start_node`` / ``stop_node`` / ``stop_on_signals`` are the process boilerplate.
+Each helper imports the rclpy it needs when called, so the exporter's use
+(``import_type``) loads no rclpy.
 """
 
 import importlib
 import signal
-
-import rclpy
-from rclpy.context import Context
-from rclpy.duration import Duration
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                       ReliabilityPolicy)
-from rclpy.signals import SignalHandlerOptions
 
 from fc_bag import metadata as md
 
@@ -59,6 +51,8 @@ def profile_to_dict(profile):
 
 
 def _duration(value):
+    from rclpy.duration import Duration
+
     return Duration(nanoseconds=int(value["sec"]) * 10**9 + int(value["nsec"]))
 
 
@@ -69,6 +63,8 @@ def dict_to_profile(profile, *, min_depth=1):
     possible needs more than the recorder's default 10). Raises KeyError /
     ValueError on a mapping that is not a QoS profile.
     """
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+
     return QoSProfile(
         history=HistoryPolicy[profile["history"].upper()],
         depth=max(int(profile["depth"]), min_depth),
@@ -92,6 +88,13 @@ def stop_on_signals():
 def start_node(name, ros_args, *, use_sim_time=False):
     """(context, node, executor): a node in a context of its own with a
     single-threaded executor, without rclpy's signal handlers."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
+
     context = Context()
     rclpy.init(args=[name] + list(ros_args), context=context,
                signal_handler_options=SignalHandlerOptions.NO)
@@ -104,6 +107,8 @@ def start_node(name, ros_args, *, use_sim_time=False):
 
 def stop_node(context, node, executor):
     """Undo ``start_node``."""
+    import rclpy
+
     executor.shutdown()
     node.destroy_node()
     rclpy.try_shutdown(context=context)

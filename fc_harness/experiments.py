@@ -31,8 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
+from esc_tuner_node.throughput import interval_throughput
 from fc_harness.inprocess import RunSpec, run
-from fc_harness.summary import window_rate, write_summary
+from fc_harness.summary import write_summary
 
 
 def _run_one(args: tuple[str, RunSpec, Path]) -> tuple[str, dict, float]:
@@ -68,7 +69,7 @@ def run_all(specs: dict[str, RunSpec], out: Path, jobs: int) -> dict[str, dict]:
 
 # --- measures -------------------------------------------------------------
 def rate(summary: dict, t_from_s: float = 0.0, t_to_s: float = math.inf) -> float:
-    return window_rate(summary["windows"], t_from_s, t_to_s)
+    return interval_throughput(summary["windows"], t_from_s, t_to_s).rate_per_hour
 
 
 def applied_mean(summary: dict, name: str, t_from_s: float = 0.0, t_to_s: float = math.inf) -> float:

@@ -1,8 +1,10 @@
 """The node graph as separate processes: start, watch, stop. No rclpy.
 
-Each node runs as ``python -m <module> --ros-args -p name:=value ...`` with
-its output in ``<logs>/<name>.log``, on the DDS domain of the environment the
-graph is given (one isolated domain per run, loopback-only discovery).
+Each node runs as ``python -P -m <module> --ros-args -p name:=value ...``
+with its output in ``<logs>/<name>.log``, on the DDS domain of the environment
+the graph is given (one isolated domain per run, loopback-only discovery).
+``-P``: a node imports what this interpreter imports (site-packages, or
+PYTHONPATH), never a checkout that happens to be the working directory.
 """
 
 from __future__ import annotations
@@ -56,7 +58,7 @@ class NodeProcess:
     log_path: Path | None = None
 
     def command(self) -> list[str]:
-        cmd = [sys.executable, "-m", self.module, *self.extra_args]
+        cmd = [sys.executable, "-P", "-m", self.module, *self.extra_args]
         if self.params:
             cmd.append("--ros-args")
             for key, value in self.params.items():

@@ -1,9 +1,11 @@
 """The fast in-process mode: the simulator, planner and ESC cores in one loop, no ROS.
 
 It follows the graph's lockstep exactly: sim time runs to the next update
-time ``t_k + dt``; the mean throughput of the windows in ``(t_k, t_k + dt]``
+time ``t_k + dt``; the mean throughput of the windows inside ``[t_k, t_k + dt]``
 goes to the law; its new values are applied (gamma to the planner's weights,
-rho to the simulator) before sim time moves on. So for the same seed and
+rho to the simulator) before sim time moves on. As in the tuner node, an
+interval its windows do not cover holds (no law step, nothing applied), and
+a last interval shorter than ``dt`` gets no update. So for the same seed and
 settings it gives the same windows and updates as ``fc-run`` through ROS (a
 test holds it to that), only faster: used for sweeps and the experiments.
 """
@@ -17,12 +19,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from esc_tuner_node.esc import EscSettings, ExtremumSeeker, TunedParameter
+from esc_tuner_node.throughput import TIME_EPS_S, interval_throughput
 from esc_tuner_node.tuned import builtin_parameters
+from fc_digout.plan import CostWeights
 from fc_harness.summary import PARAM_FIELDS, clean, totals
 from fc_sim_node.floor import load_floor
 from fc_sim_node.simulation import SimConfig, Simulation, WindowReport
-from planner_node.plan import CostWeights
 from planner_node.search import plan_digout
+
 
 @dataclass
 class RunSpec:
@@ -74,24 +78,29 @@ def run(spec: RunSpec, progress: Callable[[float, float], None] | None = None) -
     windows, updates = [], []
     wall0 = time.monotonic()
     t_k = 0.0
-    while t_k < end_s - 1e-9:
-        t_next = min(t_k + dt_s, end_s)
-        reports = sim.run_until(t_next)
-        windows += [window_row(r) for r in reports]
-        span = sum(r.t_end - r.t_start for r in reports)
-        y = sum(r.completed for r in reports) * 3600.0 / span if span > 0 else math.nan
-        if active and math.isfinite(y):
+    while t_k + dt_s <= end_s + TIME_EPS_S:
+        t_next = t_k + dt_s
+        rows = [window_row(r) for r in sim.run_until(t_next)]
+        windows += rows
+        measured = interval_throughput(rows, t_k, t_next)
+        held = not measured.covers(dt_s)
+        y = math.nan if held else measured.rate_per_hour
+        if active and held:
+            seeker.hold(t_next)
+        elif active:
             apply(seeker.update(t_next, y))
         nominal = seeker.nominal_throughput
         updates.append({
             "t": t_next, "update_index": len(updates) + 1, "active": active, "throughput": y,
             "throughput_normalised": y / nominal if nominal else math.nan,
-            "parameters": {s.name: {**{f: getattr(s, f) for f in PARAM_FIELDS if f != "set_ok"}, "set_ok": active}
+            "parameters": {s.name: {**{f: getattr(s, f) for f in PARAM_FIELDS if f != "set_ok"},
+                                    "set_ok": active and not held}
                            for s in seeker.states()},
         })
         t_k = t_next
         if progress is not None:
             progress(t_k, end_s)
+    windows += [window_row(r) for r in sim.run_until(end_s)]
     config = dataclasses.asdict(spec)
     config.update(wall_s=time.monotonic() - wall0, warmup_s=settings.warmup_s, mode="in-process",
                   ranges={p.name: [p.lower, p.upper] for p in seeker.params})

@@ -113,9 +113,8 @@ class Progress:
     """Listens to /throughput and /esc/state and prints a line now and then."""
 
     def __init__(self, node, total_s: float):
+        from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
         from msgs_schema.msg import EscState, Throughput
-
-        from fc_sim_node.node import LATCHED_QOS, THROUGHPUT_QOS
 
         self.total_s = total_s
         self.t_s = 0.0

@@ -11,7 +11,9 @@ Shape (the analysis commands read exactly this)::
      "totals": {...},
      "bag": {"path", "topics": {topic: count}, "complete"}}
 
-Floats that are NaN become null, so the file is standard JSON.
+Floats that are NaN become null, so the file is standard JSON. Only
+:func:`build_summary` needs ROS (rclpy's deserialization, imported when
+called); the in-process mode uses the rest without it.
 """
 
 from __future__ import annotations
@@ -21,14 +23,14 @@ import json
 import math
 from pathlib import Path
 
-from rclpy.serialization import deserialize_message
-
+from esc_tuner_node.throughput import interval_throughput
 from fc_bag.reader import Bag
 from fc_ros.time import to_s
 
 WINDOW_FIELDS = ("completed", "rate_per_hour", "rho", "queue_limit", "mean_retrieval_time_s",
                  "digs_per_retrieval", "slides_per_retrieval", "station_utilisation", "lane_occupancy")
-PARAM_FIELDS = ("theta_hat", "dither", "amplitude", "applied", "applied_raw", "high_passed", "demodulated", "gradient", "set_ok")
+PARAM_FIELDS = ("theta_hat", "dither", "amplitude", "applied", "applied_raw", "high_passed", "demodulated", "gradient",
+                "set_ok")
 
 
 def message_type(type_name: str):
@@ -64,27 +66,22 @@ def _esc_update(msg) -> dict:
     }
 
 
-def window_rate(windows: list[dict], t_from_s: float = 0.0, t_to_s: float = math.inf) -> float:
-    """Retrievals per hour over the windows inside [t_from_s, t_to_s]; NaN if none."""
-    rows = [w for w in windows if w["t_start"] >= t_from_s and w["t_end"] <= t_to_s + 1e-9]
-    span = sum(w["t_end"] - w["t_start"] for w in rows)
-    return sum(w["completed"] for w in rows) * 3600.0 / span if span > 0 else math.nan
-
-
 def totals(windows: list[dict], warmup_s: float) -> dict:
     """Throughput over the run, after warm-up, and over its last two hours."""
     end = windows[-1]["t_end"] if windows else 0.0
     return {
         "sim_hours": end / 3600.0,
         "completed": sum(r["completed"] for r in windows),
-        "rate_per_hour": window_rate(windows),
-        "rate_per_hour_after_warmup": window_rate(windows, warmup_s),
-        "rate_per_hour_last_2h": window_rate(windows, end - 7200.0),
+        "rate_per_hour": interval_throughput(windows).rate_per_hour,
+        "rate_per_hour_after_warmup": interval_throughput(windows, warmup_s).rate_per_hour,
+        "rate_per_hour_last_2h": interval_throughput(windows, end - 7200.0).rate_per_hour,
     }
 
 
 def build_summary(bag_dir: Path, config: dict) -> dict:
     """Read the bag of a run and return its summary (see the module docstring)."""
+    from rclpy.serialization import deserialize_message
+
     bag = Bag(bag_dir)
     types = {name: message_type(t.type) for name, t in bag.info.topics.items()
              if name in ("/throughput", "/esc/state", "/sim_summary")}

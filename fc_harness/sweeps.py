@@ -14,6 +14,7 @@ means per setting) and PNG plots: ``<map>_<robots>_throughput_vs_rho.png``
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import json
 import math
@@ -21,9 +22,10 @@ import os
 import statistics
 from concurrent.futures import ProcessPoolExecutor
 
+from esc_tuner_node.throughput import interval_throughput
+from fc_digout.plan import CostWeights
 from fc_sim_node.floor import load_floor
 from fc_sim_node.simulation import SimConfig, Simulation
-from planner_node.plan import CostWeights
 
 
 def run_one(map_name: str, robots: int, rho: float, gamma: float, seed: int, hours: float, warmup_min: float) -> dict:
@@ -34,7 +36,6 @@ def run_one(map_name: str, robots: int, rho: float, gamma: float, seed: int, hou
     sim = Simulation(load_floor(map_name), SimConfig(robots=robots, seed=seed, rho=rho), planner)
     reports = [r for r in sim.run_until(hours * 3600.0) if r.t_start >= warmup_min * 60.0]
     done = sum(r.completed for r in reports)
-    span_h = sum(r.t_end - r.t_start for r in reports) / 3600.0
 
     def weighted(field):
         vals = [(getattr(r, field), r.completed) for r in reports if r.completed]
@@ -43,7 +44,7 @@ def run_one(map_name: str, robots: int, rho: float, gamma: float, seed: int, hou
     s = sim.summary()
     return {
         "map": map_name, "robots": robots, "rho": rho, "gamma": gamma, "seed": seed, "hours": hours,
-        "rate_per_hour": done / span_h if span_h else 0.0,
+        "rate_per_hour": interval_throughput(map(dataclasses.asdict, reports)).rate_per_hour,
         "digs_per_retrieval": weighted("digs_per_retrieval"),
         "slides_per_retrieval": weighted("slides_per_retrieval"),
         "mean_retrieval_time_s": weighted("mean_retrieval_time_s"),

@@ -1,2 +1,3 @@
 """ROS 2 glue shared by the node adapters: parameter declaration and checks,
-time conversions. Only node modules (and this package) import rclpy."""
+the graph's QoS profiles, time conversions, the shared ``main``. The pure
+cores never import this package."""

@@ -7,15 +7,33 @@ from collections.abc import Callable
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+
+WAKE_PERIOD_S = 0.25
+"""Longest wait of ``spin_until_shutdown`` before it looks at the context again."""
 
 
 class StartupError(Exception):
     """A node refused to start (bad parameter, unreadable map, ...)."""
 
 
-def run_node(name: str, make: Callable[[], Node], spin: Callable[[Node], None] = rclpy.spin, args=None) -> int:
+def spin_until_shutdown(node: Node) -> None:
+    """Serve ``node``'s callbacks until its context shuts down (Ctrl-C, SIGTERM).
+
+    Each wait is bounded by ``WAKE_PERIOD_S``: rclpy 7.1.6 can miss the
+    wake-up of a wait when a signal shuts the context down (seen about once
+    in 15 runs under load, the node then never exits), so the loop looks at
+    the context again at least that often. Work never waits for the period.
+    """
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    while node.context.ok():
+        executor.spin_once(timeout_sec=WAKE_PERIOD_S)
+
+
+def run_node(name: str, make: Callable[[], Node], spin: Callable[[Node], None] = spin_until_shutdown,
+             args=None) -> int:
     """Run one node until Ctrl-C, SIGTERM or ``spin`` returns.
 
     Returns the process exit code: 0 on a normal end, 2 when the node refused

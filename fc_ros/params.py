@@ -39,9 +39,13 @@ class ParamSpec:
     upper: float | None = None
     read_only: bool = False
 
+    def __post_init__(self) -> None:
+        if (self.lower is None) != (self.upper is None):
+            raise ValueError(f"parameter {self.name}: a range needs both bounds")
+
     def descriptor(self) -> ParameterDescriptor:
         d = ParameterDescriptor(description=self.description, read_only=self.read_only)
-        if self.lower is None or isinstance(self.default, (bool, str)):
+        if self.lower is None or self.upper is None or isinstance(self.default, (bool, str)):
             return d
         if isinstance(self.default, int):
             d.integer_range = [IntegerRange(from_value=int(self.lower), to_value=int(self.upper), step=0)]
@@ -57,7 +61,8 @@ class ParamSpec:
         if isinstance(self.default, float) and isinstance(value, float):
             if not math.isfinite(value):
                 return f"{self.name} must be finite, got {value}"
-        if self.lower is not None and isinstance(value, (int, float)) and not isinstance(value, bool):
+        if self.lower is not None and self.upper is not None and isinstance(value, (int, float)) \
+                and not isinstance(value, bool):
             if not self.lower <= value <= self.upper:
                 return f"{self.name} must be in [{self.lower}, {self.upper}], got {value}"
         return None

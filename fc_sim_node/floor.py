@@ -17,11 +17,15 @@ from __future__ import annotations
 
 import collections
 import os
+import pathlib
 from dataclasses import dataclass, field
+from importlib import resources
+from typing import Any, NoReturn
 
 import yaml
 
-MAPS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "maps")
+MAPS_DIR = resources.files(__package__).joinpath("maps")
+"""The shipped maps, ``<name>.yaml``: package data of fc_sim_node, found wherever it is installed."""
 
 _TOP_KEYS = {"name", "description", "cell_m", "floor", "blocks", "stations", "robots"}
 _FLOOR_KEYS = {"width_cells", "height_cells", "obstacles"}
@@ -166,21 +170,28 @@ class Floor:
 
 
 def load_floor(name_or_path: str) -> Floor:
-    """Load ``MAP1``, ``MAP2``, ``MAP1_N1`` (from maps/) or a YAML path.
+    """Load a map: a path ending in ``.yaml``/``.yml`` as given, any other string
+    the shipped map of that name (``MAP1``, ``MAP2``, ``MAP1_N1``) in MAPS_DIR.
 
-    Raises FloorError naming the field on any problem: unknown keys, wrong
-    types, blocks off the floor, density outside (0, 1], stations off the
-    floor edge or unreachable through lanes, more robots than free cells.
+    Raises FloorError naming the file, and the field on any problem: no such
+    file, unknown keys, wrong types, blocks off the floor, density outside
+    (0, 1], stations off the floor edge or unreachable through lanes, more
+    robots than free cells.
     """
-    path = name_or_path
-    if not path.endswith((".yaml", ".yml")):
-        path = os.path.join(MAPS_DIR, f"{name_or_path}.yaml")
-    label = os.path.relpath(path) if os.path.isabs(path) else path
+    shipped = not name_or_path.endswith((".yaml", ".yml"))
+    if shipped:
+        path = MAPS_DIR.joinpath(f"{name_or_path}.yaml")
+        label = str(path)
+    else:
+        path = pathlib.Path(name_or_path)
+        label = os.path.relpath(path) if path.is_absolute() else name_or_path
     try:
-        with open(path, encoding="utf-8") as fh:
+        with path.open(encoding="utf-8") as fh:
             doc = yaml.safe_load(fh)
     except FileNotFoundError:
-        raise FloorError(f"{label}: no such map") from None
+        names = sorted(p.name[:-len(".yaml")] for p in MAPS_DIR.iterdir() if p.name.endswith(".yaml"))
+        hint = f" (shipped maps: {', '.join(names)}; or a .yaml path)" if shipped else ""
+        raise FloorError(f"{label}: no such map{hint}") from None
     except yaml.YAMLError as err:
         raise FloorError(f"{label}: not valid YAML ({err})") from None
     return build_floor(doc, label)
@@ -213,7 +224,8 @@ def build_floor(doc: object, label: str = "<map>") -> Floor:
     for name, lim, start, count in (("cols", width, ox, cols), ("rows", height, oy, rows)):
         far = start + count * pitch  # far perimeter lane ends here
         if far > lim:
-            v.fail(f"blocks.{name}", f"block {count - 1} and its perimeter lane end at cell {far}: off the floor ({lim} cells)")
+            v.fail(f"blocks.{name}",
+                   f"block {count - 1} and its perimeter lane end at cell {far}: off the floor ({lim} cells)")
     pods_per_block = round(density * size * size)
     if pods_per_block < 1:
         v.fail("blocks.storage_density", "leaves no pod in a block")
@@ -278,10 +290,10 @@ class _Validator:
     def __init__(self, label: str):
         self.label = label
 
-    def fail(self, where: str, why: str):
+    def fail(self, where: str, why: str) -> NoReturn:
         raise FloorError(f"{self.label}: {where}: {why}" if where else f"{self.label}: {why}")
 
-    def mapping(self, raw, where, allowed, required=()):
+    def mapping(self, raw: object, where: str, allowed: set[str], required: tuple[str, ...] = ()) -> dict[str, Any]:
         if not isinstance(raw, dict):
             self.fail(where, "must be a mapping")
         unknown = sorted(str(k) for k in raw if k not in allowed)

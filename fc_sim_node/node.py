@@ -24,23 +24,23 @@ import sys
 import time
 
 import rclpy
-from msgs_schema.msg import EscState, StationState, StationStatus, Throughput
-from msgs_schema.srv import PlanDigout
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
-from fc_bag.floor_view import floor_markers
+from fc_digout.plan import DigoutRequest, Plan
 from fc_ros.launch import StartupError, run_node
 from fc_ros.params import ParamSpec, declare, values
+from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
 from fc_ros.time import to_msg, to_s
 from fc_sim_node.floor import FloorError, load_floor
-from fc_sim_node.simulation import SimConfig, Simulation, WindowReport
+from fc_sim_node.floor_view import floor_markers
+from fc_sim_node.simulation import ScenarioEvent, SimConfig, Simulation, WindowReport
+from msgs_schema.msg import EscState, StationState, StationStatus, Throughput
+from msgs_schema.srv import PlanDigout
 from planner_node.messages import plan_from_response, request_to_msg
-from planner_node.plan import DigoutRequest, Plan
 
 PARAMS = (
     ParamSpec("map", "MAP1", "Map name (MAP1, MAP2, MAP1_N1) or path to a map YAML", read_only=True),
@@ -51,21 +51,20 @@ PARAMS = (
     ParamSpec("real_time_factor", 1.0, "Sim seconds per wall second; 0 runs as fast as possible", 0.0, 1e6),
     ParamSpec("lockstep", False, "Hold sim time at each sync point until /esc/state for it arrives", read_only=True),
     ParamSpec("sync_period_s", 300.0, "Sim seconds between lockstep sync points", 1.0, 86_400.0, read_only=True),
-    ParamSpec("sync_timeout_s", 60.0, "Wall seconds to wait at a sync point before stopping with an error", 0.1, 86_400.0),
+    ParamSpec("sync_timeout_s", 60.0, "Wall seconds to wait at a sync point before stopping with an error",
+              0.1, 86_400.0),
     ParamSpec("window_s", 60.0, "Sim seconds per throughput window", 1.0, 3600.0, read_only=True),
     ParamSpec("clock_period_s", 1.0, "Sim seconds between /clock messages", 0.01, 3600.0, read_only=True),
     ParamSpec("planner_service", "/plan_digout", "PlanDigout service to ask for digouts", read_only=True),
     ParamSpec("planner_timeout_s", 30.0, "Wall seconds to wait for the planner service", 0.1, 3600.0),
     ParamSpec("wait_for_subscribers", 0, "Start once /throughput has this many subscribers", 0, 100, read_only=True),
     ParamSpec("logout_fraction", 0.0, "Fraction of stations that log off (RQ4); 0 = none", 0.0, 1.0, read_only=True),
-    ParamSpec("logout_time_s", -1.0, "When they log off; < 0 draws it uniformly in 150-250 min", -1.0, 1e8, read_only=True),
+    ParamSpec("logout_time_s", -1.0, "When they log off; < 0 draws it uniformly in 150-250 min", -1.0, 1e8,
+              read_only=True),
     ParamSpec("login_time_s", -1.0, "When they log back on; < 0 never", -1.0, 1e8, read_only=True),
     ParamSpec("floor_view_period_s", 0.0, "Sim seconds between /floor_markers messages; 0 = off",
               0.0, 86_400.0, read_only=True),
 )
-
-THROUGHPUT_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class RunError(Exception):
@@ -92,14 +91,14 @@ def throughput_msg(r: WindowReport) -> Throughput:
     )
 
 
-def scenario_events(p: dict) -> list[dict]:
+def scenario_events(p: dict) -> list[ScenarioEvent]:
     """Station logout/login events from the node's parameters."""
     if p["logout_fraction"] <= 0.0:
         return []
     t_out = p["logout_time_s"]
-    events = [{"kind": "logout", "fraction": p["logout_fraction"], "t_s": t_out if t_out >= 0 else None}]
+    events = [ScenarioEvent("logout", p["logout_fraction"], t_out if t_out >= 0 else None)]
     if p["login_time_s"] >= 0:
-        events.append({"kind": "login", "t_s": p["login_time_s"]})
+        events.append(ScenarioEvent("login", 1.0, p["login_time_s"]))
     return events
 
 
@@ -243,14 +242,15 @@ class SimNode(Node):
             if target >= next_clock - 1e-9:
                 next_clock += clock_period
             if p["lockstep"] and target >= next_sync - 1e-9:
-                self._spin_until(lambda: self._esc_stamp_s >= next_sync - 1e-6, self._p["sync_timeout_s"],
+                self._spin_until(lambda t=next_sync: self._esc_stamp_s >= t - 1e-6, self._p["sync_timeout_s"],
                                  f"no /esc/state for sync point t={next_sync:g} s")
                 next_sync += sync_period
             if time.monotonic() >= next_spin_wall:  # serve parameter sets between ticks, 50 times a second
                 self._executor.spin_once(timeout_sec=0.0)
                 next_spin_wall = time.monotonic() + 0.02
         self._summary_pub.publish(String(data=json.dumps(self.sim.summary(), default=str)))
-        self.get_logger().info(f"run finished at t={self.sim.now:g} s: {self.sim.summary().get('completed')} retrievals")
+        done = self.sim.summary().get("completed")
+        self.get_logger().info(f"run finished at t={self.sim.now:g} s: {done} retrievals")
         # Give subscribers (recorder, harness) a moment to take the last messages.
         linger_end = time.monotonic() + 1.0
         while time.monotonic() < linger_end and self.context.ok():

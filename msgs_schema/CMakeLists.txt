@@ -39,4 +39,12 @@ foreach(_t IN LISTS _imported)
   endif()
 endforeach()
 
+# rosidl_generator_py exports the library with this interpreter's include
+# directories, and CMake refuses to export a path inside the source tree, which
+# NumPy's headers are when the venv is the checkout's .venv (make installs
+# without build isolation). They are needed to build the library, not to use it.
+set(_py_includes ${Python3_INCLUDE_DIRS} ${Python3_NumPy_INCLUDE_DIRS})
+list(TRANSFORM _py_includes REPLACE "(.+)" "$<BUILD_INTERFACE:\\1>")
+set_property(TARGET ${PROJECT_NAME}__rosidl_generator_py PROPERTY INTERFACE_INCLUDE_DIRECTORIES "${_py_includes}")
+
 ament_package()

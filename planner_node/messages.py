@@ -8,10 +8,9 @@ from __future__ import annotations
 
 import math
 
+from fc_digout.plan import Action, ActionType, CostWeights, DigoutRequest, Plan, PlanStatus
 from msgs_schema.msg import DigoutAction
 from msgs_schema.srv import PlanDigout
-
-from planner_node.plan import Action, ActionType, CostWeights, DigoutRequest, Plan, PlanStatus
 
 
 def request_to_msg(request: DigoutRequest) -> PlanDigout.Request:

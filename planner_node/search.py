@@ -26,11 +26,24 @@ pod must be lifted and slide at least one cell, even to be dug) or
 ``beta + min(alpha, gamma)`` on it (it may be dug where it stands). SP is
 computed bit-parallel over ``(walk length, obstacles crossed)`` layers.
 
-Budgets
--------
+Budgets and the dive
+--------------------
 The default expansion budget (:data:`MAX_EXPANSIONS`) is the one that stops
-a hard search, so plans do not depend on machine load; the time budget
-(:data:`TIME_BUDGET_S`) only guards against hangs.
+a hard search on the maps' blocks, so plans do not depend on machine load;
+the time budget (:data:`TIME_BUDGET_S`) guards against hangs. Blocks are at
+most :data:`MAX_CELLS` cells, so the set-up is bounded; the time budget and
+a state budget (memory) are checked between the pods of an expansion.
+
+A* gets the first half of the expansion budget (:data:`_PHASES`). If it
+has not finished by then, the least f in its queue is a lower bound on the
+optimum (the heuristic is consistent) and the rest of the budget goes to a
+dive: the same queue, reordered by ``g + 10 h``, looks for complete plans
+cheaper than the best known (the dig-out of :func:`_fallback` at first),
+still pruning on ``g + h``. A dive reopens a state reached again with a
+smaller g, so it is a branch and bound: the plan is proven optimal when the
+queue runs out or the plan's cost meets the lower bound. Otherwise the plan
+returned is the cheapest found, with ``cost / lower bound`` its proven
+suboptimality.
 
 Ties and zero weights
 ---------------------
@@ -49,11 +62,11 @@ import heapq
 import math
 import numbers
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Callable
 
-from planner_node.plan import (
+from fc_digout.plan import (
     FREE,
     Action,
     ActionType,
@@ -74,6 +87,18 @@ request gives the same plan whatever the machine load."""
 TIME_BUDGET_S = 5.0
 """Default wall-time budget: a hang guard, about ten times what the
 expansion budget takes; a plan it stops depends on the machine load."""
+MAX_CELLS = 400
+"""Largest block planned (rows * cols): the maps' blocks are N x N with
+N <= 20. Set-up is linear in the cells and an expansion grows with their
+square, so a bound on the cells bounds the time between budget checks."""
+_STATES_PER_EXPANSION = 100
+"""The search stops once it has queued this many states per expansion of
+its budget: memory bounded whatever the block (about 450 bytes a state;
+a dense 8x8 block queues 35-40 per expansion)."""
+_PHASES = ((0.5, 1.0), (0.5, 10.0))
+"""The search's phases: (share of the expansion budget, weight of h in the
+queue order g + weight * h). Weight 1 is A*; a larger one a dive for
+cheaper complete plans (see the module docstring)."""
 
 
 @dataclass(frozen=True)
@@ -83,10 +108,9 @@ class _Block:
     full: int
     boundary: int
     neighbours: tuple[tuple[int, ...], ...]
-    depth: tuple[int, ...]  # grid distance of each cell to the nearest boundary cell
+    depth: tuple[float, ...]  # grid distance of each cell to the nearest boundary cell (inf: none)
     shallow: tuple[int, ...]  # shallow[d]: mask of the cells of depth <= d
     grow: Callable[[int], int]  # cells 4-adjacent to a mask
-    rings: tuple[tuple[int, ...], ...]  # rings[c][d]: mask of the cells at grid distance d from c
 
 
 def _grower(cols: int, full: int, not_first_col: int, not_last_col: int) -> Callable[[int], int]:
@@ -101,6 +125,8 @@ def _grower(cols: int, full: int, not_first_col: int, not_last_col: int) -> Call
 
 @lru_cache(maxsize=64)
 def _block(rows: int, cols: int, boundary: tuple[bool, ...]) -> _Block:
+    """Geometry of a block, in time and memory linear in its cells (times
+    its depth for ``shallow``), so bounded by :data:`MAX_CELLS`."""
     n = rows * cols
     first = sum(1 << (r * cols) for r in range(rows))
     last = first << (cols - 1)
@@ -129,18 +155,7 @@ def _block(rows: int, cols: int, boundary: tuple[bool, ...]) -> _Block:
         shallow=tuple(sum(1 << c for c in range(n) if depth[c] <= d)
                       for d in range(int(max((x for x in depth if x != math.inf), default=0)) + 1)),
         grow=_grower(cols, full, full & ~first, full & ~last),
-        rings=tuple(_rings(rows, cols, cell) for cell in range(n)),
     )
-
-
-def _rings(rows: int, cols: int, cell: int) -> tuple[int, ...]:
-    """Masks of the cells at grid distance 0, 1, 2, ... from ``cell``."""
-    r, c = divmod(cell, cols)
-    rings = [0] * (max(r, rows - 1 - r) + max(c, cols - 1 - c) + 1)
-    for other in range(rows * cols):
-        rr, cc = divmod(other, cols)
-        rings[abs(rr - r) + abs(cc - c)] |= 1 << other
-    return tuple(rings)
 
 
 def _cells(mask: int):
@@ -156,7 +171,7 @@ def _layers(block: _Block, start: int, free: int) -> list[int]:
     ``layers[i]`` holds the cells at distance ``i + 1``."""
     grow = block.grow
     seen = frontier = 1 << start
-    layers = []
+    layers: list[int] = []
     while True:
         frontier = grow(frontier) & free & ~seen
         if not frontier:
@@ -184,7 +199,8 @@ def _obstacle_distance(block: _Block, occupied: int, target: int, alpha: float, 
     inside = block.full & ~boundary
     free_in, occ_in = inside & ~others, inside & others
     free_edge, occ_edge = boundary & ~others, boundary & others
-    top = min(block.depth[target], others.bit_count())
+    depth = block.depth[target]
+    top = others.bit_count() if depth == math.inf else min(int(depth), others.bit_count())
     reach = [1 << target] * (top + 1)
     best = math.inf
     length = 0
@@ -285,6 +301,8 @@ def _validate(request: DigoutRequest, weights, max_expansions, time_budget_s) ->
     if not (isinstance(rows, int) and isinstance(cols, int)) or rows < 1 or cols < 1:
         return f"block must be at least 1x1, got {rows!r}x{cols!r}"
     n = rows * cols
+    if n > MAX_CELLS:
+        return f"block {rows}x{cols} has {n} cells, more than the {MAX_CELLS} the planner accepts"
     occupancy = request.occupancy
     if len(occupancy) != n:
         return f"occupancy has {len(occupancy)} cells, block {rows}x{cols} has {n}"
@@ -323,15 +341,33 @@ def _fallback(block: _Block, occupied: int, target: int, w: CostWeights) -> tupl
     return jobs + [(target, end, None)], cost
 
 
+def _phase_limits(max_expansions: int) -> list[tuple[int, float]]:
+    """(expansions at which the phase ends, its weight) for each of
+    :data:`_PHASES`; the last ends at ``max_expansions``."""
+    limits, share = [], 0.0
+    for part, weight in _PHASES:
+        share += part
+        limits.append((math.ceil(max_expansions * share), weight))
+    limits[-1] = (max_expansions, limits[-1][1])
+    return limits
+
+
+class _Stop(Exception):
+    """A budget ran out within an expansion; the message says which."""
+
+
 def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expansions: int,
            deadline: float, cancel: Callable[[], bool] | None):
-    """A* over jobs; see the module docstring.
+    """A* over jobs, then, if its share of the expansion budget runs out, a
+    dive; see the module docstring and :data:`_PHASES`.
 
-    Returns ``(jobs, stopped, expanded)``: the jobs ``(pod cell, end cell,
-    LOWER | DIG | None for the final target job)`` of the cheapest plan, or
-    of the best plan known when stopped early (at worst the dig-out of
-    :func:`_fallback`); ``stopped`` says why the search stopped early, ""
-    if it ran to the end.
+    Returns ``(jobs, stopped, expanded, lower)``: the jobs ``(pod cell, end
+    cell, LOWER | DIG | None for the final target job)`` of the cheapest
+    plan, or of the best plan known when stopped early (at worst the dig-out
+    of :func:`_fallback`); ``stopped`` says why the search stopped early, ""
+    if it proved the plan optimal; ``lower`` a lower bound on the optimum
+    under ``w``, up to one tie unit: the plan's cost when ``stopped`` is "",
+    else the least f left in the queue when A* last ran.
     """
     alpha, beta, gamma = w.alpha, w.beta, w.gamma
     boundary, full, grow, depth = block.boundary, block.full, block.grow, block.depth
@@ -341,10 +377,11 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
     h_cache: dict[int, float] = {}
     best_g = {start: 0.0}
     parent: dict[int, tuple[int, tuple]] = {}
-    closed: set[int] = set()
+    closed: set[int] = set()  # expanded by A*, so with their least g
+    dived: dict[int, float] = {}  # expanded in a dive: the g they had then
     per_tie = 1.0 / (_TIE * (1.0 + max(alpha, beta, gamma)))
-    # Heap entries: (f in tie units, f, h, insertion count, state key, g, h exact?).
-    heap = [(0, 0.0, 0.0, 0, start, 0.0, True)]
+    max_states = _STATES_PER_EXPANSION * max_expansions
+    weight = 1.0  # of h in the queue key: 1 while A* runs
     counter = 0
     fallback, goal_cost = _fallback(block, occupied, target, w)
 
@@ -353,6 +390,21 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
         if h is None:
             h = h_cache[key] = _lower_bound(block, key & full, key >> shift, w)
         return h
+
+    def queue_key(f: float, h: float) -> int:
+        """Queue order, in tie units: f for A*, g + weight * h in a dive."""
+        return round((f + (weight - 1.0) * h) * per_tie)
+
+    h_start = h_of(start)
+    # Heap entries: (queue key, f, h, insertion count, state key, g, h exact?).
+    heap = [(queue_key(h_start, h_start), h_start, h_start, 0, start, 0.0, True)]
+
+    def check() -> None:
+        """Raise _Stop when the time or the state budget is spent."""
+        if time.perf_counter() > deadline:
+            raise _Stop("time budget hit")
+        if len(best_g) > max_states:
+            raise _Stop(f"state budget of {max_states} queued states hit")
 
     def push(child: int, g_child: float, h_child: float, exact: bool, via: int, job: tuple) -> None:
         # ``h_child`` is exact, or a lower bound checked when popped (lazy A*).
@@ -363,7 +415,7 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
         parent[child] = (via, job)
         counter += 1
         f = g_child + h_child
-        heapq.heappush(heap, (round(f * per_tie), f, h_child, counter, child, g_child, exact))
+        heapq.heappush(heap, (queue_key(f, h_child), f, h_child, counter, child, g_child, exact))
 
     def nearest_boundary(u: int, layers: list[int]) -> tuple[int, int] | None:
         """(distance, cell) of the first boundary cell reachable from ``u``."""
@@ -374,32 +426,11 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
                 return i + 1, next(_cells(layer & boundary))
         return None
 
-    expanded = 0
-    stopped = ""
-    while heap:
-        _, f, _, _, key, g, exact = heapq.heappop(heap)
-        if f >= goal_cost:  # nothing left can beat the best plan known
-            break
-        if key in closed or g > best_g[key]:
-            continue
+    def expand(key: int, g: float, h_parent: float) -> None:
+        """Push the children of one state; raises _Stop between pods and
+        between the target's moves (each computes an h)."""
+        nonlocal goal_cost
         occ, t = key & full, key >> shift
-        h_parent = h_of(key)
-        if not exact and g + h_parent > f:
-            counter += 1
-            f = g + h_parent
-            heapq.heappush(heap, (round(f * per_tie), f, h_parent, counter, key, g, True))
-            continue
-        if expanded >= max_expansions:
-            stopped = f"node budget of {max_expansions} expansions hit"
-            break
-        if time.perf_counter() > deadline:
-            stopped = "time budget hit"
-            break
-        if cancel is not None and cancel():
-            stopped = "cancelled"
-            break
-        closed.add(key)
-        expanded += 1
         free = full & ~occ
         # Lazy lower bounds for children moving another pod off cell u: freeing
         # one cell lowers SP by at most its weight (``inner``, ``edge`` on the
@@ -415,7 +446,9 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
         # Pods nearest the target first: among equal (f, h) the queue takes the
         # earliest pushed, and moves near the target are the likely useful ones.
         liftable = movable | (boundary & (1 << t))
-        for u in (u for ring in block.rings[t] for u in _cells(ring & liftable)):
+        rings = [1 << t] + _layers(block, t, full)
+        for u in (u for ring in rings for u in _cells(ring & liftable)):
+            check()
             layers = _layers(block, u, free)
             exit_ = nearest_boundary(u, layers)
             if u == t:
@@ -424,6 +457,7 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
                     parent[_GOAL] = (key, (u, exit_[1], None))
                 for i, layer in enumerate(layers):
                     for v in _cells(layer):
+                        check()  # each child's h is computed here
                         child = (v << shift) | (occ ^ (1 << u) ^ (1 << v))
                         push(child, job_base + alpha * (i + 1), h_of(child), True, key, (u, v, ActionType.LOWER))
                 continue
@@ -441,15 +475,68 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
             if exit_ is not None:
                 child = (t << shift) | (occ ^ (1 << u))
                 push(child, job_base + alpha * exit_[0] + gamma, lazy_h, False, key, (u, exit_[1], ActionType.DIG))
+
+    def reorder(new_weight: float) -> None:
+        """Enter a phase: reorder the queue by g + new_weight * h."""
+        nonlocal weight
+        weight = new_weight
+        heap[:] = [(queue_key(e[1], e[2]),) + e[1:] for e in heap]
+        heapq.heapify(heap)
+
+    expanded, stopped, lower = 0, "", h_start
+    phases = iter(_phase_limits(max_expansions))
+    limit, _ = next(phases)
+    try:
+        while heap:
+            check()  # also between lazy re-evaluations, each computing an h
+            entry = heapq.heappop(heap)
+            _, f, _, _, key, g, exact = entry
+            if f >= goal_cost:  # nothing left can beat the best plan known
+                if weight == 1.0:
+                    break
+                continue
+            if key in closed or g > best_g[key] or dived.get(key, math.inf) <= g:
+                continue
+            h_parent = h_of(key)
+            if not exact and g + h_parent > f:
+                counter += 1
+                f = g + h_parent
+                heapq.heappush(heap, (queue_key(f, h_parent), f, h_parent, counter, key, g, True))
+                continue
+            if weight == 1.0:
+                lower = max(lower, f)  # the least f in the queue, up to one tie unit
+            if expanded >= limit:
+                limit, new_weight = next(phases, (0, 0.0))
+                if not new_weight:
+                    stopped = f"node budget of {max_expansions} expansions hit"
+                    break
+                heap.append(entry)
+                reorder(new_weight)
+                continue
+            if cancel is not None and cancel():
+                stopped = "cancelled"
+                break
+            if weight == 1.0:
+                closed.add(key)
+            else:
+                dived[key] = g
+            expanded += 1
+            expand(key, g, h_parent)
+            if goal_cost <= lower:  # the best plan meets the lower bound: optimal
+                break
+    except _Stop as stop:
+        stopped = str(stop)
+    if not stopped:
+        lower = goal_cost
     if _GOAL not in parent:
-        return fallback, stopped, expanded
+        return fallback, stopped, expanded, lower
     jobs = []
     key = _GOAL
     while key != start:
         key, job = parent[key]
         jobs.append(job)
     jobs.reverse()
-    return jobs, stopped, expanded
+    return jobs, stopped, expanded, lower
 
 
 def _path(block: _Block, start: int, end: int, free: int) -> list[int]:
@@ -542,19 +629,43 @@ def plan_digout(
     polled once per expansion; returning True stops the search. The default
     budgets make the expansion budget (deterministic) the one that stops a
     hard search; the time budget is a hang guard (see :data:`MAX_EXPANSIONS`).
-    Never raises on bad input; the status says what happened:
+    Every stage is bounded (blocks of at most :data:`MAX_CELLS` cells) or
+    checks the time budget, so the answer comes within ``time_budget_s``
+    plus a few milliseconds. Never raises on bad input; the status says
+    what happened:
 
     - OK: ``actions`` is an optimal plan (robot and step assigned).
-    - BAD_REQUEST: occupancy of the wrong length, bad pod ids, duplicate ids,
-      target not on the block, boundary of the wrong length, weights negative
-      or not finite, bad budgets. No actions.
+    - BAD_REQUEST: a block of more than :data:`MAX_CELLS` cells (refused
+      before anything is allocated for it), occupancy of the wrong length,
+      bad pod ids, duplicate ids, target not on the block, boundary of the
+      wrong length, weights negative or not finite, bad budgets. No actions.
     - NO_PLAN: the block has no boundary cell (with one, a plan always
       exists: dig the pods on a path out). No actions.
     - BUDGET_EXHAUSTED: ``max_expansions`` expansions, ``time_budget_s``
-      seconds or ``cancel`` stopped the search; ``actions`` is the best
-      complete plan known (not proven optimal; at worst the dig-out along a
-      shortest path), so the caller always has a plan to run.
+      seconds, the state budget or ``cancel`` stopped the search;
+      ``actions`` is the best complete plan found (at worst the dig-out
+      along a shortest path), so the caller always has a plan to run, and
+      ``reason`` states its proven bound: ``cost <= r x optimum`` and the
+      lower bound on the optimum (see :func:`plan_with_bound`).
     """
+    return plan_with_bound(request, weights, max_expansions=max_expansions, time_budget_s=time_budget_s,
+                           cancel=cancel)[0]
+
+
+def plan_with_bound(
+    request: DigoutRequest,
+    weights: CostWeights,
+    *,
+    max_expansions: int = MAX_EXPANSIONS,
+    time_budget_s: float = TIME_BUDGET_S,
+    cancel: Callable[[], bool] | None = None,
+) -> tuple[Plan, float]:
+    """:func:`plan_digout`'s plan and a proven lower bound on the optimum
+    cost: ``plan.cost`` when OK, ``inf`` for NO_PLAN, ``nan`` for
+    BAD_REQUEST, and for BUDGET_EXHAUSTED the least f the A* phase left in
+    its queue (a lower bound as the heuristic is consistent), capped at
+    ``plan.cost``. Like the optimality of OK plans, the bound holds up to
+    the tie tolerance ``1e-6 * (1 + max weight)`` (see the module docstring)."""
     started = time.perf_counter()
 
     def answer(status: PlanStatus, reason: str, **fields) -> Plan:
@@ -567,19 +678,29 @@ def plan_digout(
         reason = f"malformed request: {exc}"
     if reason:
         return answer(PlanStatus.BAD_REQUEST, reason,
-                      weights=w if isinstance(w, CostWeights) else CostWeights())
+                      weights=w if isinstance(w, CostWeights) else CostWeights()), math.nan
     block = _block(request.rows, request.cols, request.boundary_mask())
     if not block.boundary:
-        return answer(PlanStatus.NO_PLAN, "block has no boundary cell", weights=w)
+        return answer(PlanStatus.NO_PLAN, "block has no boundary cell", weights=w), math.inf
     eps = _EPS * (1.0 + max(w.alpha, w.beta, w.gamma))
     search_w = CostWeights(w.alpha + eps, w.beta + eps, w.gamma + eps)
     occupied = sum(1 << cell for cell, pod in enumerate(request.occupancy) if pod != FREE)
     target = request.occupancy.index(request.target_pod)
-    jobs, stopped, expanded = _astar(block, occupied, target, search_w, max_expansions,
-                                     started + time_budget_s, cancel)
+    jobs, stopped, expanded, lower = _astar(block, occupied, target, search_w, max_expansions,
+                                            started + time_budget_s, cancel)
     actions = _schedule(_write_jobs(block, tuple(request.occupancy), jobs))
-    plan = answer(PlanStatus.BUDGET_EXHAUSTED if stopped else PlanStatus.OK,
-                  stopped and f"{stopped}; best plan known so far (not proven optimal)",
+    plan = answer(PlanStatus.BUDGET_EXHAUSTED if stopped else PlanStatus.OK, "",
                   actions=actions, weights=w, nodes_expanded=expanded)
     plan.cost = plan_cost(plan, w)
-    return plan
+    if not stopped:
+        return plan, plan.cost
+    lower = min(plan.cost, lower)
+    plan.reason = f"{stopped}; best plan found, {_bound_text(plan.cost, lower)}"
+    return plan, lower
+
+
+def _bound_text(cost: float, lower: float) -> str:
+    """How far ``cost`` is proven from the optimum, given ``lower`` <= optimum."""
+    if lower > 0:
+        return f"cost {cost:.6g} <= {cost / lower:.4g} x optimum (optimum >= {lower:.6g})"
+    return f"cost {cost:.6g}, optimum >= 0 (no ratio bound)"

@@ -19,7 +19,7 @@ import random
 from collections import Counter
 from pathlib import Path
 
-from planner_node.plan import FREE, CostWeights, DigoutRequest, PlanStatus
+from fc_digout.plan import FREE, CostWeights, DigoutRequest, PlanStatus
 from planner_node.search import plan_digout
 
 GAMMAS = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 20.0)
@@ -46,14 +46,17 @@ def spectrum_row(requests: list[DigoutRequest], gamma: float, max_expansions: in
     (an expansion budget, so the table does not depend on machine load)."""
     weights = CostWeights(1.0, 1.0, gamma)
     plans = [plan_digout(r, weights, max_expansions=max_expansions, time_budget_s=600.0) for r in requests]
-    done = [p for p in plans if p.status == PlanStatus.OK] or [None]
-    mean = lambda attr: round(sum(getattr(p, attr) for p in done) / len(done), 3) if done[0] else None
+    done = [p for p in plans if p.status == PlanStatus.OK]
+
+    def mean(attr: str) -> float | None:
+        return round(sum(getattr(p, attr) for p in done) / len(done), 3) if done else None
+
     return {
         "gamma": gamma,
         "digs": mean("n_dig"),
         "slides": mean("n_slide"),
         "lifts": mean("n_lift"),
-        "slide_only_share": round(sum(p.n_dig == 0 for p in done) / len(done), 3) if done[0] else None,
+        "slide_only_share": round(sum(p.n_dig == 0 for p in done) / len(done), 3) if done else None,
         "statuses": dict(Counter(p.status.name for p in plans)),
     }
 

@@ -8,6 +8,9 @@ import pytest
 
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 200)))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+# Processes the tests start run the installed package: no cwd or script
+# directory on their sys.path (as with python -P).
+os.environ["PYTHONSAFEPATH"] = "1"
 
 
 @pytest.fixture

@@ -3,7 +3,6 @@
 import csv
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 import yaml
@@ -18,7 +17,6 @@ from fc_bag.recover import recover
 from fc_bag.writer import BagWriter
 
 QOS = md.dump_qos_profiles([md.qos_profile()])
-REPO = Path(__file__).resolve().parents[1]
 
 
 def _crashed_bag(path, n=100, per_s=10):
@@ -71,8 +69,9 @@ def test_recover_rebuilds_and_reports_truthfully(tmp_path):
     assert "kept 91 messages" in report.line() and "\n" not in report.line()
     after = Bag(bag_dir)
     assert after.info.complete and after.info.message_count == 91
-    from msgs_schema.msg import Throughput
     from rclpy.serialization import deserialize_message
+
+    from msgs_schema.msg import Throughput
     kept = [deserialize_message(m.data, Throughput).completed for m in after.messages()]
     assert kept == list(range(91))
     meta = md.read_metadata_yaml(bag_dir)
@@ -107,7 +106,7 @@ def test_truncated_beyond_repair(tmp_path):
 
 
 def _run_cli(*args):
-    result = subprocess.run([sys.executable, "-m", "fc_bag.cli", *map(str, args)], cwd=REPO,
+    result = subprocess.run([sys.executable, "-P", "-m", "fc_bag.cli", *map(str, args)],
                             capture_output=True, text=True, timeout=60)
     return result.returncode, result.stdout, result.stderr
 

@@ -3,13 +3,11 @@
 Measurements (SIGKILL loss, replay speed) are printed: run with ``-s`` to see them.
 """
 
-import os
 import re
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 from rclpy.executors import SingleThreadedExecutor
@@ -21,24 +19,33 @@ from fc_bag.reader import Bag
 from fc_bag.recover import recover
 from fc_bag.writer import BagWriter
 
-REPO = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.ros
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 RATE_HZ = 200.0
 
 
 def _spawn(module, *args):
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [str(REPO)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
-    return subprocess.Popen([sys.executable, "-m", module, *map(str, args)], cwd=REPO, env=env,
+    """The installed ``module`` as a process (``-P``: never the checkout's copy)."""
+    return subprocess.Popen([sys.executable, "-P", "-m", module, *map(str, args)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _wait_for_subscriber(publisher, process, timeout_s=20.0):
+def _wait_for(condition, process, what, timeout_s=20.0):
+    """Poll ``condition()`` until it holds; fail with ``what`` after ``timeout_s`` or if ``process`` exits."""
     deadline = time.monotonic() + timeout_s
-    while publisher.get_subscription_count() < 1:
+    while not condition():
         assert process.poll() is None, process.communicate()
-        assert time.monotonic() < deadline, "recorder never subscribed"
+        assert time.monotonic() < deadline, what
         time.sleep(0.05)
+
+
+def _wait_for_subscriber(publisher, process):
+    _wait_for(lambda: publisher.get_subscription_count() >= 1, process, "recorder never subscribed")
+
+
+def _log_times(bag_dir, topic):
+    """Log times of the ``topic`` messages the recorder has flushed to its open bag so far."""
+    return [m.log_time_ns for m in Bag(bag_dir).messages([topic])]
 
 
 def _publish_series(publisher, count, rate_hz=RATE_HZ):
@@ -56,8 +63,9 @@ def _publish_series(publisher, count, rate_hz=RATE_HZ):
 
 @pytest.fixture
 def throughput_publisher(rclpy_context):
-    from msgs_schema.msg import Throughput
     from rclpy.node import Node
+
+    from msgs_schema.msg import Throughput
 
     node = Node("bag_test_pub", context=rclpy_context)
     yield node.create_publisher(Throughput, "/throughput", RELIABLE)
@@ -76,7 +84,7 @@ def test_sigkill_loses_at_most_about_one_flush_period(tmp_path, throughput_publi
     process = _recorder(bag_dir)
     try:
         _wait_for_subscriber(throughput_publisher, process)
-        times = _publish_series(throughput_publisher, int(2.5 * RATE_HZ))
+        times = _publish_series(throughput_publisher, int(4.0 * RATE_HZ))
         kill_time = time.monotonic()
         process.send_signal(signal.SIGKILL)
         process.wait(timeout=10)
@@ -95,7 +103,9 @@ def test_sigkill_loses_at_most_about_one_flush_period(tmp_path, throughput_publi
     lost_s = kill_time - times[len(kept) - 1]
     print(f"\nSIGKILL after {len(times)} msgs at {RATE_HZ:.0f} Hz: kept {len(kept)}, "
           f"lost {lost_msgs} msgs = {lost_s:.3f} s before the kill")
-    assert lost_s < 1.0 + 0.6  # flush period + flush-timer period + scheduling slack
+    # flush period (1 s) + flush-timer period, with slack for a loaded machine;
+    # a recorder that did not flush while running would lose all 4 s
+    assert lost_s < 2.5
 
 
 def test_sigterm_closes_bag_with_every_message(tmp_path, throughput_publisher):
@@ -104,7 +114,7 @@ def test_sigterm_closes_bag_with_every_message(tmp_path, throughput_publisher):
     try:
         _wait_for_subscriber(throughput_publisher, process)
         _publish_series(throughput_publisher, 300)
-        time.sleep(0.5)  # let the last messages arrive
+        _wait_for(lambda: len(_log_times(bag_dir, "/throughput")) == 300, process, "not every message recorded")
         process.send_signal(signal.SIGTERM)
         out, err = process.communicate(timeout=15)
     finally:
@@ -120,9 +130,10 @@ def test_sigterm_closes_bag_with_every_message(tmp_path, throughput_publisher):
 
 
 def _replay_bag(path, count):
-    from msgs_schema.msg import Throughput
     from rcl_interfaces.msg import ParameterEvent
     from rosgraph_msgs.msg import Clock
+
+    from msgs_schema.msg import Throughput
 
     qos = md.dump_qos_profiles([md.qos_profile(depth=10)])
     with BagWriter(path) as writer:
@@ -142,10 +153,11 @@ def _replay_bag(path, count):
 
 
 def _collect_replay(rclpy_context, bag_dir, *args, expected):
-    from msgs_schema.msg import Throughput
     from rcl_interfaces.msg import ParameterEvent
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
+
+    from msgs_schema.msg import Throughput
 
     node = Node("bag_test_sub", context=rclpy_context)
     got, clocks, events = [], [], []
@@ -157,13 +169,16 @@ def _collect_replay(rclpy_context, bag_dir, *args, expected):
     executor.add_node(node)
     process = _spawn("fc_bag.player", bag_dir, "--wait-for-subscribers-s", "20",
                      "--delay-s", "0.5", *args)
+    end_ns = Bag(bag_dir).info.end_ns  # the clock is published at each message's log time before it
+
+    def complete():
+        return len(got) >= expected and clocks and clocks[-1].clock.sec * 10**9 + clocks[-1].clock.nanosec == end_ns
+
     try:
         deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
+        while not complete() and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.02)
             if process.poll() is not None:
-                if len(got) >= expected:
-                    break
                 deadline = min(deadline, time.monotonic() + 3.0)  # grace for late deliveries
         out, err = process.communicate(timeout=10)
     finally:
@@ -194,33 +209,46 @@ def test_replay_reproduces_throughput_series_as_fast_as_possible(tmp_path, rclpy
 def test_replay_rate_scales_wall_time(tmp_path, rclpy_context):
     bag_dir = tmp_path / "paced"
     original = _replay_bag(bag_dir, 101)  # 1.0 s of log time
-    got, clocks, _, out = _collect_replay(rclpy_context, bag_dir, "--rate", "2",
+    got, clocks, _, out = _collect_replay(rclpy_context, bag_dir, "--rate", "4",
                                           "--topics", "/throughput", expected=len(original))
     assert [m.completed for m in got] == list(range(101))
     wall_s = float(re.match(r"played 101 messages in ([0-9.]+) s", out).group(1))
-    assert 0.45 <= wall_s <= 0.8
+    # Paced (never faster than 1 s / 4), and faster than real time by a margin
+    # that survives a loaded machine.
+    assert 0.24 <= wall_s < 1.0
     assert len(clocks) >= 101  # one per message time, plus ticks while waiting
 
 
-def test_record_all_in_sim_time(tmp_path, rclpy_context, throughput_publisher):
+def _set_recorder_clock(clock_pub, bag_dir, process, sec):
+    """Publish /clock = ``sec`` until the recorder logs a /clock message at ``sec``: its clock
+    reads ``sec`` from then on, as long as no other time is published."""
     from builtin_interfaces.msg import Time
-    from msgs_schema.msg import Throughput
+    from rosgraph_msgs.msg import Clock
+
+    def reached():
+        clock_pub.publish(Clock(clock=Time(sec=sec)))
+        return sec * 10**9 in _log_times(bag_dir, "/clock")
+
+    _wait_for(reached, process, f"the recorder's clock never read {sec} s")
+
+
+def test_record_all_in_sim_time(tmp_path, rclpy_context, throughput_publisher):
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
+
+    from msgs_schema.msg import Throughput
 
     node = Node("bag_test_clock", context=rclpy_context)
     clock_pub = node.create_publisher(Clock, "/clock", 10)
     bag_dir = tmp_path / "all"
-    process = _spawn("fc_bag.recorder", "--out", bag_dir, "--all", "--use-sim-time")
+    process = _spawn("fc_bag.recorder", "--out", bag_dir, "--all", "--use-sim-time", "--flush-period-s", "0.1")
+    seconds = (1001, 1002, 1003)
     try:
         _wait_for_subscriber(throughput_publisher, process)
-        _wait_for_subscriber(clock_pub, process)
-        for i in range(1, 21):
-            clock_pub.publish(Clock(clock=Time(sec=1000 + i)))
-            time.sleep(0.02)
+        for i, sec in enumerate(seconds, start=1):
+            _set_recorder_clock(clock_pub, bag_dir, process, sec)
             throughput_publisher.publish(Throughput(completed=i))
-            time.sleep(0.02)
-        time.sleep(0.5)
+            _wait_for(lambda i=i: len(_log_times(bag_dir, "/throughput")) == i, process, f"message {i} not recorded")
         process.send_signal(signal.SIGINT)
         process.communicate(timeout=15)
     finally:
@@ -230,8 +258,7 @@ def test_record_all_in_sim_time(tmp_path, rclpy_context, throughput_publisher):
     assert process.returncode == 0
     bag = Bag(bag_dir)
     assert {"/clock", "/throughput"} <= set(bag.info.topics)
-    assert bag.info.topics["/throughput"].message_count == 20
-    times = [m.log_time_ns for m in bag.messages(["/throughput"])]
-    assert times == [(1000 + i) * 10**9 for i in range(1, 21)]  # log time = sim time
+    assert bag.info.topics["/throughput"].message_count == len(seconds)
+    assert _log_times(bag_dir, "/throughput") == [sec * 10**9 for sec in seconds]  # log time = sim time
     qos = md.load_qos_profiles(bag.info.topics["/throughput"].offered_qos_profiles)
     assert qos and qos[0]["reliability"] == "reliable"

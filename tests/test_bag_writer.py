@@ -19,10 +19,11 @@ QOS = md.dump_qos_profiles([md.qos_profile(depth=10)])
 
 
 def _messages():
-    from msgs_schema.msg import EscParameter, EscState, StationState, StationStatus, Throughput
     from rcl_interfaces.msg import Log
     from rosgraph_msgs.msg import Clock
     from visualization_msgs.msg import Marker, MarkerArray
+
+    from msgs_schema.msg import EscParameter, EscState, StationState, StationStatus, Throughput
 
     esc = EscState(update_index=7, active=True, throughput=123.5, throughput_normalised=1.02,
                    parameters=[EscParameter(node="fc_sim", name="rho", lower=0.5, upper=4.0,

@@ -31,9 +31,15 @@ def seeker(**settings):
     return ExtremumSeeker([gamma()], EscSettings(nominal_throughput=100.0, **settings))
 
 
-def test_coefficients_match_the_paper_formulas():
-    assert H == pytest.approx(1 / (1 + 300 * (1 / 2520)))
-    assert ALPHA_L == pytest.approx((300 / 1440) / (1 + 300 / 1440))
+@pytest.mark.parametrize("dt_s", [300.0, 450.0])
+def test_filter_coefficients_are_the_paper_formulas_of_the_real_interval(dt_s):
+    # The law's defaults (tau_h 42 min, tau_l 24 min) and its filters, measured from one step:
+    # y_hp = h * (0 + dy) and xi_lp = alpha_l * xi when both start at 0.
+    s = ExtremumSeeker([gamma()], EscSettings(nominal_throughput=100.0, warmup_s=0.0))
+    s.update(300.0, 100.0)                 # first y: y_hp and xi_lp stay 0
+    st = s.update(300.0 + dt_s, 102.0)[0]
+    assert st.high_passed / 0.02 == pytest.approx(1 / (1 + dt_s / 2520), rel=1e-12)
+    assert st.gradient / st.demodulated == pytest.approx((dt_s / 1440) / (1 + dt_s / 1440), rel=1e-12)
 
 
 def test_warmup_holds_theta0_without_dither_then_dithers():

@@ -13,6 +13,8 @@ import time
 import pytest
 from rcl_interfaces.msg import SetParametersResult
 
+pytestmark = pytest.mark.ros
+
 
 def _tuner(state_file, extra=()):
     params = {
@@ -32,9 +34,9 @@ class Floor:
 
     def __init__(self, ctx):
         import rclpy
-        from msgs_schema.msg import EscState, Throughput
 
-        from fc_sim_node.node import LATCHED_QOS, THROUGHPUT_QOS
+        from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
+        from msgs_schema.msg import EscState, Throughput
 
         self.node = rclpy.create_node("stand_in", context=ctx)
         self.node.declare_parameter("gamma", 0.0)
@@ -53,10 +55,10 @@ class Floor:
             assert time.monotonic() < deadline, "timed out"
             self.executor.spin_once(timeout_sec=0.05)
 
-    def window(self, t_end, completed, rate=None):
+    def window(self, t_end, completed, rate=None, length_s=60.0):
         from fc_ros.time import to_msg
 
-        msg = self.Throughput(window_start=to_msg(t_end - 60.0), window_end=to_msg(t_end), completed=completed,
+        msg = self.Throughput(window_start=to_msg(t_end - length_s), window_end=to_msg(t_end), completed=completed,
                               rate_per_hour=float(completed * 60 if rate is None else rate))
         self.pub.publish(msg)
 
@@ -112,13 +114,16 @@ def test_tuner_sets_publishes_ignores_bad_input_and_resumes(floor, start_tuner, 
         state = floor.step(t, _plant(floor.gamma()))
         assert state.parameters[0].set_ok, state.parameters[0].reason
         assert floor.gamma() == pytest.approx(state.parameters[0].applied_raw)
-    # NaN and stale windows change nothing and publish nothing.
+    # NaN and stale windows change nothing and publish nothing: the next state, for the
+    # valid window sent after them on the same topic, is the next update and measures it alone.
     n = len(floor.states)
     floor.window(t + 60.0, 0, rate=math.nan)
     floor.window(t - 60.0, 99)
-    end = time.monotonic() + 1.0
-    floor.spin_until(lambda: time.monotonic() > end)
-    assert len(floor.states) == n
+    t += 60.0
+    state = floor.step(t, 70)
+    assert len(floor.states) == n + 1
+    assert state.update_index == floor.states[-2].update_index + 1
+    assert state.throughput == pytest.approx(70 * 60.0)
     assert "ignoring" in _drain(tuner)
 
     # SIGKILL, restart: it resumes where it was.
@@ -172,6 +177,22 @@ def test_missing_window_holds_the_update(floor, start_tuner, tmp_path):
     assert not held.parameters[0].set_ok and "missing" in held.parameters[0].reason
     assert updated.header.stamp.sec == 240 and updated.parameters[0].set_ok
     assert updated.throughput == pytest.approx(80 * 60.0)
+
+
+def test_a_window_straddling_the_update_time_is_not_counted(floor, start_tuner, tmp_path):
+    # Its retrievals were partly made under the previous parameters: the interval is short and holds.
+    start_tuner(tmp_path / "esc.json", extra={"dt_s": "120.0"})
+    floor.spin_until(lambda: floor.gamma() == 8.0 and floor.pub.get_subscription_count() >= 1)
+    floor.window(60.0, 80)
+    floor.window(120.0, 80)
+    floor.window(150.0, 500)  # [90, 150] straddles the update at 120 s
+    floor.window(240.0, 80, length_s=90.0)
+    floor.spin_until(lambda: len(floor.states) >= 2)
+    updated, held = floor.states[0], floor.states[1]
+    assert updated.header.stamp.sec == 120 and updated.throughput == pytest.approx(160 * 30.0)
+    assert held.header.stamp.sec == 240 and math.isnan(held.throughput)
+    assert not held.parameters[0].set_ok and "missing" in held.parameters[0].reason
+    assert floor.gamma() == pytest.approx(updated.parameters[0].applied_raw)
 
 
 def test_rejected_set_is_reported_and_the_tuner_goes_on(floor, start_tuner, tmp_path):

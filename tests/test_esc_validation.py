@@ -44,7 +44,7 @@ class WrongSign(ExtremumSeeker):
 
 
 class Unfiltered(ExtremumSeeker):
-    def _high_pass(self, y_n, h):
+    def _high_pass(self, y_n, y_prev, h):
         return y_n
 
 

@@ -5,7 +5,7 @@ import copy
 import pytest
 import yaml
 
-from fc_sim_node.floor import FloorError, build_floor, load_floor
+from fc_sim_node.floor import MAPS_DIR, FloorError, build_floor, load_floor
 
 GOOD = {
     "name": "tiny", "cell_m": 1.2, "robots": 10,
@@ -66,9 +66,16 @@ def test_tiny_map_geometry():
 ])
 def test_bad_maps_are_refused_naming_the_field(doc, field):
     with pytest.raises(FloorError) as err:
-        build_floor(doc, "maps/bad.yaml")
-    assert str(err.value).startswith("maps/bad.yaml: ")
+        build_floor(doc, "bad.yaml")
+    assert str(err.value).startswith("bad.yaml: ")
     assert field in str(err.value)
+
+
+def test_unknown_map_name_names_its_file_and_the_shipped_maps():
+    with pytest.raises(FloorError) as err:
+        load_floor("NO_SUCH_MAP")
+    assert str(err.value) == (f"{MAPS_DIR.joinpath('NO_SUCH_MAP.yaml')}: no such map "
+                              "(shipped maps: MAP1, MAP1_N1, MAP2; or a .yaml path)")
 
 
 def test_load_floor_reports_missing_file_and_bad_yaml(tmp_path):

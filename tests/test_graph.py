@@ -15,6 +15,8 @@ from mcap_ros2.decoder import DecoderFactory
 
 from fc_harness.run import TOPICS
 
+pytestmark = pytest.mark.ros
+
 
 def _run(out: Path, *extra: str) -> subprocess.CompletedProcess:
     cmd = [sys.executable, "-m", "fc_harness.run", "--out", str(out), "--hours", "0.5", *extra]

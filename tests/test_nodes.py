@@ -40,6 +40,7 @@ def planner():
         raise
 
 
+@pytest.mark.ros
 def test_planner_parameters_and_service(planner, capsys):
     from msgs_schema.srv import PlanDigout
 
@@ -73,6 +74,7 @@ def test_planner_parameters_and_service(planner, capsys):
     assert planner.poll() is None, "the planner must survive bad requests"
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize("signal_name", ["SIGINT", "SIGTERM"])
 def test_node_stops_cleanly_on_signal(signal_name):
     import signal
@@ -93,6 +95,7 @@ def test_node_stops_cleanly_on_signal(signal_name):
     print(f"{signal_name}: stopped in {time.monotonic() - t0:.2f} s")
 
 
+@pytest.mark.ros
 def test_bad_startup_parameter_is_refused():
     proc = subprocess.run([sys.executable, "-m", "planner_node.node", "--ros-args", "-p", "gamma:=99.0"],
                           capture_output=True, text=True, timeout=30)
@@ -101,6 +104,7 @@ def test_bad_startup_parameter_is_refused():
     assert "Traceback" not in proc.stderr
 
 
+@pytest.mark.ros
 def test_sim_refuses_unknown_map():
     proc = subprocess.run([sys.executable, "-m", "fc_sim_node.node", "--ros-args", "-p", "map:=NO_SUCH_MAP"],
                           capture_output=True, text=True, timeout=30)

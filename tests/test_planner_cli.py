@@ -17,7 +17,10 @@ BLOCK = """\
 def run(tmp_path, capsys, text, *flags):
     grid = tmp_path / "block.txt"
     grid.write_text(text)
-    code = main([str(grid), *flags])
+    try:
+        code = main([str(grid), *flags])
+    except SystemExit as exc:  # argparse's usage errors
+        code = exc.code
     out, err = capsys.readouterr()
     return code, out, err
 
@@ -30,6 +33,7 @@ def test_plans_a_block(tmp_path, capsys):
     # Target at [1, 1] slides down to the free edge cell [2, 1]: one lift, one slide.
     assert plan["counts"] == {"slide": 1, "lift": 1, "lower": 0, "dig": 0}
     assert plan["cost"] == 2.0 and plan["nodes_expanded"] >= 1 and plan["ms"] >= 0
+    assert plan["lower_bound"] == 2.0 and plan["bound_ratio"] == 1.0
     assert plan["actions"] == [
         {"type": "LIFT", "pod": 4, "from": [1, 1], "to": [1, 1], "robot": 0, "step": 0},
         {"type": "SLIDE", "pod": 4, "from": [1, 1], "to": [2, 1], "robot": 0, "step": 1},
@@ -53,7 +57,9 @@ def test_weights_flags_and_stdin(capsys, monkeypatch):
 
 def test_no_boundary_is_status_not_error(tmp_path, capsys):
     code, out, _ = run(tmp_path, capsys, "boundary: none\n" + BLOCK)
-    assert code == 1 and json.loads(out)["status"] == "NO_PLAN"
+    plan = json.loads(out)
+    assert code == 1 and plan["status"] == "NO_PLAN"
+    assert plan["cost"] is None and plan["lower_bound"] is None and plan["bound_ratio"] is None
 
 
 def test_budget_flags(tmp_path, capsys):
@@ -61,11 +67,43 @@ def test_budget_flags(tmp_path, capsys):
     code, out, _ = run(tmp_path, capsys, text, "--max-expansions", "1")
     plan = json.loads(out)
     assert code == 1 and plan["status"] == "BUDGET_EXHAUSTED" and plan["nodes_expanded"] == 1
+    # The proven bound, in numbers and in the reason.
+    assert 0 < plan["lower_bound"] < plan["cost"]
+    assert plan["bound_ratio"] == pytest.approx(plan["cost"] / plan["lower_bound"])
+    assert f"<= {plan['bound_ratio']:.4g} x optimum" in plan["reason"]
 
 
-def test_bad_weight_is_bad_request(tmp_path, capsys):
-    code, out, _ = run(tmp_path, capsys, BLOCK, "--alpha", "-1")
-    assert code == 1 and json.loads(out)["status"] == "BAD_REQUEST"
+def one_line(err):
+    return len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+@pytest.mark.parametrize("flags, message", [
+    (("--alpha", "-1"), "bad request: alpha must be finite"),
+    (("--gamma", "nan"), "bad request: gamma must be finite"),
+    (("--beta", "inf"), "bad request: beta must be finite"),
+    (("--max-expansions", "0"), "bad request: max_expansions"),
+    (("--time-budget", "0"), "bad request: time_budget_s"),
+    (("--alpha", "x"), "invalid float value: 'x'"),
+    (("--max-expansions", "1.5"), "invalid int value"),
+])
+def test_bad_weights_and_budgets_exit_2_on_stderr(tmp_path, capsys, flags, message):
+    code, out, err = run(tmp_path, capsys, BLOCK, *flags)
+    assert code == 2 and out == ""
+    assert err.startswith("fc-plan: ") and message in err and one_line(err)
+
+
+@pytest.mark.parametrize("header", ["boundary N", "boundary:N", "BOUNDARY : n", "boundary N,", "boundary  n"])
+def test_boundary_header_with_or_without_colon(tmp_path, capsys, header):
+    code, out, _ = run(tmp_path, capsys, header + "\n" + BLOCK, "--gamma", "0.5")
+    assert code == 0 and json.loads(out)["actions"][-1]["to"] == [0, 1]
+
+
+def test_boundary_sides_by_commas_or_spaces(tmp_path, capsys):
+    text = "\n".join(["###", "#T#", "###"])
+    plans = [json.loads(run(tmp_path, capsys, f"boundary: {sides}\n{text}", "--gamma", "0.5")[1])
+             for sides in ("S, W", "S W", "s,w")]
+    assert plans[0]["actions"] == plans[1]["actions"] == plans[2]["actions"]
+    assert plans[0]["actions"][-1]["to"] in ([2, 1], [1, 0])
 
 
 @pytest.mark.parametrize("text, message", [
@@ -74,12 +112,18 @@ def test_bad_weight_is_bad_request(tmp_path, capsys):
     ("#x\n", "characters 'x'"),
     ("##\n##\n", "exactly one target"),
     ("TT\n", "exactly one target"),
-    ("boundary: Q\n#T\n", "unknown sides"),
+    ("boundary: Q\n#T\n", "boundary header 'boundary: Q' names unknown sides ['Q']"),
+    ("boundary N;S\n#T\n", "boundary header 'boundary N;S' names unknown sides ['N;S']"),
+    ("boundary\n#T\n", "boundary header 'boundary' names no sides"),
+    ("boundary:\n#T\n", "names no sides"),
+    ("#T\nboundary: N\n", "boundary header 'boundary: N' on non-blank line 2: it must be the first line"),
+    ("boundary: N\n#T\nboundary: S\n", "on non-blank line 3: it must be the first line"),
+    ("boundary: N\n", "no rows"),
 ])
 def test_malformed_grid_exits_2(tmp_path, capsys, text, message):
     code, out, err = run(tmp_path, capsys, text)
     assert code == 2 and out == ""
-    assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert message in err and one_line(err)
 
 
 def test_unreadable_file_exits_2(tmp_path, capsys):

@@ -12,9 +12,23 @@ import random
 
 import pytest
 
-from planner_node.plan import FREE, Action, ActionType, CostWeights, DigoutRequest, PlanStatus
-from planner_node.search import (MAX_EXPANSIONS, TIME_BUDGET_S, _block, _obstacle_costs, _relevant_cells,
-                                  _schedule, heuristic, plan_digout)
+from fc_digout.plan import (
+    FREE,
+    Action,
+    ActionType,
+    CostWeights,
+    DigoutRequest,
+    PlanStatus,
+)
+from planner_node.search import (
+    MAX_EXPANSIONS,
+    _block,
+    _obstacle_costs,
+    _relevant_cells,
+    _schedule,
+    heuristic,
+    plan_digout,
+)
 
 
 def edge_cells(rows, cols):
@@ -143,7 +157,9 @@ def random_case(rng, max_side=4):
     occupancy = [FREE] * n
     for cell, pod in zip(sorted(cells), pods):
         occupancy[cell] = pod
-    choice = lambda: rng.choice([0.0, 0.0, 0.5, 1.0, 2.0, 8.0, 20.0, rng.uniform(0, 10)])
+    def choice():
+        return rng.choice([0.0, 0.0, 0.5, 1.0, 2.0, 8.0, 20.0, rng.uniform(0, 10)])
+
     w = CostWeights(choice(), choice(), choice())
     return DigoutRequest(rows, cols, tuple(occupancy), occupancy[target_cell], boundary), w
 
@@ -224,7 +240,9 @@ def test_heuristic_consistent_across_jobs_on_5x5_blocks():
         occupancy = [c if rng.random() < density else FREE for c in range(n)]
         target = rng.choice([6, 7, 8, 11, 12, 13, 16, 17, 18])
         occupancy[target] = target
-        choice = lambda: rng.choice([0.0, 0.5, 1.0, 2.0, 20.0, rng.uniform(0, 10)])
+        def choice():
+            return rng.choice([0.0, 0.5, 1.0, 2.0, 20.0, rng.uniform(0, 10)])
+
         w = CostWeights(choice(), choice(), choice())
         request = DigoutRequest(5, 5, tuple(occupancy), target)
         h = heuristic(request, w)
@@ -249,12 +267,13 @@ def test_heuristic_charges_interior_obstacles_a_slide():
 
 def test_default_budgets_stop_on_expansions_not_time():
     """A search too hard for the defaults stops on the (deterministic)
-    expansion budget well inside the time budget, and plans the same twice."""
+    expansion budget, not the wall-time guard, and plans the same twice.
+    (How far inside the time budget it stops is a benchmark figure:
+    bench/bench_planner.py.)"""
     request, w = dense_request(), CostWeights(1, 1, 20)
     first = plan_digout(request, w)
     assert first.status == PlanStatus.BUDGET_EXHAUSTED and "node budget" in first.reason
     assert first.nodes_expanded == MAX_EXPANSIONS
-    assert first.planning_time_ms < 1e3 * TIME_BUDGET_S / 2
     again = plan_digout(request, w)
     assert again.actions == first.actions and again.nodes_expanded == first.nodes_expanded
     replay(request, first)

@@ -8,11 +8,13 @@ import random
 
 import pytest
 from test_floor import GOOD
-from test_sim_planner import greedy_plan
+from test_sim_planner import failing_planner, greedy_plan
 
+from fc_digout.plan import CostWeights, Plan, PlanStatus
+from fc_sim_node.events import EventKind
 from fc_sim_node.floor import FloorError, build_floor, load_floor
 from fc_sim_node.simulation import STATE_NAMES, SimConfig, Simulation, rq4_events
-from planner_node.plan import CostWeights, Plan, PlanStatus
+from planner_node.search import plan_digout
 
 SMALL = copy.deepcopy(GOOD)
 SMALL["blocks"].update(rows=3, cols=4)
@@ -128,24 +130,7 @@ def test_bad_config_is_refused():
 
 
 def test_failing_planners_never_stall_the_floor():
-    calls = {"n": 0}
-
-    def flaky(request):
-        calls["n"] += 1
-        k = calls["n"] % 5
-        if k == 1:
-            return Plan(PlanStatus.NO_PLAN, reason="none")
-        if k == 2:
-            raise RuntimeError("planner bug")
-        if k == 3:
-            return Plan(PlanStatus.BUDGET_EXHAUSTED, reason="out of budget")
-        if k == 4:  # an illegal plan: must be refused, not executed
-            plan = greedy_plan(request)
-            plan.actions = plan.actions[1:]
-            return plan
-        return greedy_plan(request)
-
-    sim = Simulation(small_floor(), SimConfig(robots=20, seed=1, rho=2), flaky)
+    sim = Simulation(small_floor(), SimConfig(robots=20, seed=1, rho=2), failing_planner())
     run_checked(sim, 1800.0)
     s = sim.summary()
     assert s["completed"] > 20
@@ -186,9 +171,9 @@ def test_set_station_online_and_rq4_draw():
     times = set()
     for seed in range(5):
         sim = Simulation(small_floor(), SimConfig(robots=5, seed=seed, events=rq4_events(0.5)), planner(2.0))
-        t = sim.next_event_time()
-        times.add(round(min(e[0] for e in sim._heap if e[2] == 7), 3))
-        assert t >= 0
+        scheduled = sim.events.scheduled(EventKind.SCENARIO)
+        assert scheduled == sim.event_times_s and len(scheduled) == 1
+        times.add(round(scheduled[0], 3))
     assert all(150 * 60 <= t <= 250 * 60 for t in times) and len(times) == 5
 
 
@@ -203,10 +188,8 @@ def test_floor_snapshot_counts():
 
 
 def test_gamma_moves_digs_and_slides_with_the_astar_planner():
-    search = pytest.importorskip("planner_node.search")
-
     def per_retrieval(gamma):
-        astar = functools.partial(search.plan_digout, weights=CostWeights(gamma=gamma), max_expansions=20_000,
+        astar = functools.partial(plan_digout, weights=CostWeights(gamma=gamma), max_expansions=20_000,
                                   time_budget_s=30.0)
         sim = Simulation(load_floor("MAP1"), SimConfig(robots=300, seed=1, rho=2), astar)
         sim.run_until(1800.0)
@@ -226,8 +209,7 @@ def test_congested_tiny_floor_makes_progress():
 
 @pytest.mark.slow
 def test_map2_full_shift_with_astar_runs_to_the_end():
-    search = pytest.importorskip("planner_node.search")
-    astar = functools.partial(search.plan_digout, weights=CostWeights(gamma=4.0), max_expansions=20_000,
+    astar = functools.partial(plan_digout, weights=CostWeights(gamma=4.0), max_expansions=20_000,
                               time_budget_s=60.0)
     sim = Simulation(load_floor("MAP2"), SimConfig(robots=1600, seed=1, rho=3, events=rq4_events(0.5)), astar)
     reports = sim.run_until(8 * 3600.0)

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import collections
 
-from planner_node.plan import FREE, Action, ActionType, CostWeights, DigoutRequest, Plan, PlanStatus
+from fc_digout.plan import FREE, Action, ActionType, CostWeights, DigoutRequest, Plan, PlanStatus
+
+DEFAULT_WEIGHTS = CostWeights()
 
 
-def greedy_plan(request: DigoutRequest, weights: CostWeights = CostWeights()) -> Plan:
+def greedy_plan(request: DigoutRequest, weights: CostWeights = DEFAULT_WEIGHTS) -> Plan:
     rows, cols = request.rows, request.cols
     occ = list(request.occupancy)
     if request.target_pod not in occ:
@@ -85,12 +87,37 @@ def greedy_plan(request: DigoutRequest, weights: CostWeights = CostWeights()) ->
     return plan
 
 
+def failing_planner():
+    """A planner that fails in every way a planner can, in turn: no plan, an
+    exception, budget out with no plan, an illegal plan (the greedy plan less
+    its first action), then a good greedy plan."""
+    calls = {"n": 0}
+
+    def plan(request: DigoutRequest) -> Plan:
+        calls["n"] += 1
+        k = calls["n"] % 5
+        if k == 1:
+            return Plan(PlanStatus.NO_PLAN, reason="none")
+        if k == 2:
+            raise RuntimeError("planner bug")
+        if k == 3:
+            return Plan(PlanStatus.BUDGET_EXHAUSTED, reason="out of budget")
+        result = greedy_plan(request)
+        if k == 4:
+            result.actions = result.actions[1:]
+        return result
+
+    return plan
+
+
 def test_greedy_plan_digs_when_digging_is_cheap_and_slides_when_not():
-    # 3x3, target in the centre, free corner: boundary pods block every way out.
-    occ = tuple([0, 1, 2, 3, 4, 5, 6, 7, FREE])
+    # 3x3, target 4 in the centre, top-right corner free: the way out is through pod 1 (top
+    # middle), which can either be dug or slid aside into the free corner.
+    occ = tuple([0, 1, FREE, 3, 4, 5, 6, 7, 8])
     req = DigoutRequest(3, 3, occ, 4)
     cheap = greedy_plan(req, CostWeights(gamma=0.0))
     dear = greedy_plan(req, CostWeights(gamma=100.0))
-    assert cheap.n_dig >= 1
-    assert dear.n_dig <= cheap.n_dig
+    assert (cheap.n_dig, cheap.n_slide) == (1, 1)  # pod 1 dug, then the target slid out
+    assert (dear.n_dig, dear.n_slide) == (0, 2)  # pod 1 slid aside, then the target
+    assert dear.actions[1] == Action(ActionType.SLIDE, pod=1, src=1, dst=2, robot=0, step=1)
     assert cheap.actions[-1].pod == 4 and dear.actions[-1].pod == 4

@@ -1,10 +1,19 @@
 """floor_view: pure MarkerArray builder."""
 
+import struct
+
 from builtin_interfaces.msg import Time
 from rclpy.serialization import deserialize_message, serialize_message
 from visualization_msgs.msg import Marker, MarkerArray
 
-from fc_bag.floor_view import floor_markers
+from fc_bag.export import flatten
+from fc_sim_node.floor_view import floor_markers
+
+
+def _fields(msg) -> dict:
+    """Every field of ``msg`` by dotted name, floats at float32 precision (ColorRGBA is float32 on the wire)."""
+    return {k: struct.unpack("f", struct.pack("f", v))[0] if isinstance(v, float) else v
+            for k, v in flatten(msg).items()}
 
 
 def test_floor_markers_layout_and_colours():
@@ -28,8 +37,8 @@ def test_floor_markers_layout_and_colours():
     stations = array.markers[5]
     assert stations.colors[0].g > 0.5 and stations.colors[1].r > 0.5
     assert all(m.header.frame_id == "map" and m.header.stamp.sec == 12 for m in array.markers)
-    wire = serialize_message(array)  # float32 colours: compare on the wire
-    assert serialize_message(deserialize_message(wire, MarkerArray)) == wire
+    decoded = deserialize_message(serialize_message(array), MarkerArray)
+    assert _fields(decoded) == _fields(array)  # fields, not bytes: CDR padding need not be zero
 
 
 def test_empty_snapshot_only_clears():

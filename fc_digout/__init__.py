@@ -1,0 +1,1 @@
+"""The digout contract shared by the simulator and the planner (pure Python, no ROS)."""

@@ -1,0 +1,111 @@
+"""A run's settings (``SimConfig``) and its scenario events (``ScenarioEvent``)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from fc_sim_node.floor import Floor, FloorError
+
+SCENARIO_KINDS = ("logout", "login")
+
+# The paper's RQ4 disturbance happens at a time drawn in 150-250 min.
+RQ4_WINDOW_S = (150 * 60.0, 250 * 60.0)
+
+
+@dataclass(frozen=True)
+class ScenarioEvent:
+    """``fraction`` of the online (logout) or offline (login) stations change
+    at ``t_s`` sim seconds; ``t_s`` None draws the time from the run's seed,
+    uniformly in 150-250 min (the paper's RQ4)."""
+
+    kind: str
+    fraction: float = 1.0
+    t_s: float | None = None
+
+    def check(self, where: str) -> None:
+        """Raise ValueError naming ``where`` and the field on a bad value."""
+        if self.kind not in SCENARIO_KINDS:
+            raise ValueError(f"{where}: kind must be 'logout' or 'login', got {self.kind!r}")
+        frac = self.fraction
+        if isinstance(frac, bool) or not (isinstance(frac, (int, float)) and 0.0 <= frac <= 1.0):
+            raise ValueError(f"{where}.fraction must be in [0, 1], got {frac!r}")
+        t_s = self.t_s
+        if t_s is not None and (isinstance(t_s, bool) or not (isinstance(t_s, (int, float))
+                                                            and math.isfinite(t_s) and t_s >= 0)):
+            raise ValueError(f"{where}.t_s must be >= 0 or None, got {t_s!r}")
+
+    @classmethod
+    def from_dict(cls, raw: Any, where: str = "event") -> ScenarioEvent:
+        """Build from ``{"kind", "fraction"?, "t_s"?}`` (summary.json's form);
+        ValueError naming the field on unknown keys or bad values."""
+        if not isinstance(raw, dict):
+            raise ValueError(f"{where}: must be a mapping, got {raw!r}")
+        unknown = sorted(set(raw) - {"kind", "fraction", "t_s"})
+        if unknown:
+            raise ValueError(f"{where}.{unknown[0]}: unknown key")
+        kind = raw.get("kind")
+        if kind not in SCENARIO_KINDS:
+            raise ValueError(f"{where}: kind must be 'logout' or 'login', got {kind!r}")
+        event = cls(kind=str(kind), fraction=raw.get("fraction", 1.0), t_s=raw.get("t_s"))
+        event.check(where)
+        return event
+
+
+def rq4_events(fraction: float = 0.5, login_t_s: float | None = None) -> list[ScenarioEvent]:
+    """The paper's RQ4 disturbance: ``fraction`` of stations log off at a time
+    drawn from the run's seed uniformly in 150-250 min; they log on again at
+    ``login_t_s`` when given."""
+    events = [ScenarioEvent("logout", fraction)]
+    if login_t_s is not None:
+        events.append(ScenarioEvent("login", 1.0, login_t_s))
+    return events
+
+
+@dataclass
+class SimConfig:
+    """One run's settings. Kinematics default to a Kiva-like drive unit.
+
+    ``events`` holds ScenarioEvents; dicts of the same fields are converted
+    (ValueError naming the event and field when one is bad).
+    """
+
+    robots: int = 300
+    seed: int = 1
+    rho: float = 1.0
+    window_s: float = 60.0
+    events: list[ScenarioEvent] = field(default_factory=list)
+    speed_m_s: float = 1.5
+    accel_m_s2: float = 1.0
+    turn_s: float = 2.0
+    lift_s: float = 1.5
+    lower_s: float = 1.5
+    zipf_s: float = 0.5
+    deadlock_timeout_s: float = 120.0
+    retry_s: float = 20.0
+    max_plan_failures: int = 3
+
+    def __post_init__(self) -> None:
+        self.events = [ev if isinstance(ev, ScenarioEvent) else ScenarioEvent.from_dict(ev, f"SimConfig.events[{i}]")
+                       for i, ev in enumerate(self.events)]
+
+    def validate(self, floor: Floor) -> None:
+        """Raise ValueError on a bad setting, FloorError when the fleet does not fit."""
+        for name in ("rho", "window_s", "speed_m_s", "accel_m_s2", "deadlock_timeout_s", "retry_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"SimConfig.{name} must be finite and > 0, got {value!r}")
+        for name in ("turn_s", "lift_s", "lower_s", "zipf_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"SimConfig.{name} must be finite and >= 0, got {value!r}")
+        if self.robots < 1:
+            raise ValueError(f"SimConfig.robots must be >= 1, got {self.robots}")
+        if self.robots > floor.cells_without_pod():
+            raise FloorError(f"{floor.source}: robots: {self.robots} robots exceed the "
+                             f"{floor.cells_without_pod()} cells without a pod")
+        for i, ev in enumerate(self.events):
+            if not isinstance(ev, ScenarioEvent):
+                raise ValueError(f"SimConfig.events[{i}]: not a ScenarioEvent: {ev!r}")
+            ev.check(f"SimConfig.events[{i}]")

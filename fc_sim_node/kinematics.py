@@ -1,0 +1,37 @@
+"""Robot motion times: a trapezoid speed profile, turns, lifts and lowers."""
+
+from __future__ import annotations
+
+import math
+
+
+class Kinematics:
+    """Times (s) derived from a drive unit's figures and the floor's cell size.
+
+    ``cell_s`` is the cruising time per cell, ``accel_pen_s`` the time lost
+    starting or stopping, ``slide_s`` one cell with a pod from standstill to
+    standstill plus aligning, ``crossing_s`` the time a robot takes to clear
+    a lane crossing (moves on different axes of a 2 x 2 crossing overlap, so
+    about one cell time).
+    """
+
+    __slots__ = ("cell_m", "speed_m_s", "accel_m_s2", "turn_s", "lift_s", "lower_s",
+                 "cell_s", "accel_pen_s", "slide_s", "crossing_s")
+
+    def __init__(self, cell_m: float, speed_m_s: float, accel_m_s2: float,
+                 turn_s: float, lift_s: float, lower_s: float):
+        self.cell_m, self.speed_m_s, self.accel_m_s2 = cell_m, speed_m_s, accel_m_s2
+        self.turn_s, self.lift_s, self.lower_s = turn_s, lift_s, lower_s
+        self.cell_s = cell_m / speed_m_s
+        self.accel_pen_s = speed_m_s / (2.0 * accel_m_s2)
+        self.slide_s = self.stop_to_stop_s(1) + turn_s
+        self.crossing_s = cell_m / speed_m_s
+
+    def stop_to_stop_s(self, cells: float) -> float:
+        """Travel time of ``cells`` from standstill to standstill (0 for none)."""
+        if cells <= 0:
+            return 0.0
+        d, v, a = cells * self.cell_m, self.speed_m_s, self.accel_m_s2
+        if d >= v * v / a:
+            return d / v + v / a
+        return 2.0 * math.sqrt(d / a)

@@ -1,0 +1,210 @@
+"""Travel lanes and crossings: where laden robots drive, and congestion.
+
+A lane between two crossings is one directed ``LaneSegment`` per direction,
+with a robot capacity. A robot enters the next segment only when it has room
+and nobody waits at its mouth; otherwise it waits at the end of its current
+segment, which it keeps occupying, so queues spill back. Segments are
+single-file (no overtaking): a robot that reaches the end behind one that
+has not left waits behind it. A crossing passes one robot per
+``crossing_s``. A robot that has waited ``deadlock_timeout_s`` enters over
+capacity (back-off), so no wait chain lasts for ever.
+
+Unladen robots drive under the pods and never use the lanes.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from fc_sim_node.events import EventKind
+from fc_sim_node.fleet import StationGoal, StoreGoal
+from fc_sim_node.resource import LaneSegment
+
+if TYPE_CHECKING:
+    from fc_sim_node.events import EventQueue
+    from fc_sim_node.fleet import Fleet
+    from fc_sim_node.floor import Floor
+    from fc_sim_node.kinematics import Kinematics
+    from fc_sim_node.metrics import Metrics
+    from fc_sim_node.stations import Stations
+    from fc_sim_node.storage import Storage
+
+_SEG_END, _WAIT_TIMEOUT, _WAKE, _HEAD = EventKind.SEG_END, EventKind.WAIT_TIMEOUT, EventKind.WAKE, EventKind.HEAD
+
+
+class Lanes:
+    """The lane segments and crossings of one floor, and robots' trips along them."""
+
+    def __init__(self, floor: Floor, events: EventQueue, kin: Kinematics, fleet: Fleet,
+                 metrics: Metrics, deadlock_timeout_s: float):
+        self.floor = floor
+        self.segments = [LaneSegment(s, cap) for s, cap in enumerate(floor.seg_cap)]
+        self.crossing_free = [0.0] * floor.n_nodes    # when a crossing is clear for the next robot
+        self.deadlock_timeout_s = deadlock_timeout_s
+        self._events, self._kin, self._fleet, self._metrics = events, kin, fleet, metrics
+
+    def connect(self, stations: Stations, storage: Storage) -> None:
+        self._stations, self._storage = stations, storage
+
+    # ------------------------------------------------------------ holding
+
+    def release_hold(self, r: int) -> None:
+        """Robot ``r`` leaves the lane segment or queue space it occupies, if any."""
+        fleet = self._fleet
+        h = fleet.hold[r]
+        if h is None:
+            return
+        if type(h) is not LaneSegment:
+            self._stations.leave_space(r, h.index)
+            return
+        fleet.forced[r] = False
+        self._metrics.lane_change(-1)
+        fleet.hold[r] = None
+        users = h.users
+        if users[0] == r:
+            users.popleft()
+            if users and fleet.blocked[users[0]]:
+                self._events.push(self._events.now, _HEAD, users[0], h.index)
+        else:
+            users.remove(r)
+        if h.waiters:
+            self._events.push(self._events.now, _WAKE, h.index, 0)
+
+    def request_segment(self, r: int, seg: int, cells: int, crossing: bool = True) -> None:
+        """Enter ``seg`` for ``cells`` cells now if it admits, else wait at its
+        mouth. ``crossing``: the robot starts at the segment's crossing."""
+        segment = self.segments[seg]
+        if len(segment.users) < segment.capacity and not segment.waiters:
+            self._enter(r, seg, cells, crossing)
+            return
+        fleet = self._fleet
+        fleet.waiting[r] = True
+        fleet.moving[r] = False
+        fleet.wait_token[r] += 1
+        segment.waiters.append((r, cells, crossing))
+        self._events.push(self._events.now + self.deadlock_timeout_s, _WAIT_TIMEOUT, r, (seg, fleet.wait_token[r]))
+
+    def _enter(self, r: int, seg: int, cells: int, crossing: bool) -> None:
+        """Robot ``r`` enters ``seg``; one starting at a crossing waits until
+        the previous robot has cleared it."""
+        f, fleet, kin = self.floor, self._fleet, self._kin
+        now = self._events.now
+        from_stop = not fleet.moving[r]
+        t = cells * kin.cell_s
+        if crossing:
+            src = f.seg_src[seg]
+            delay = self.crossing_free[src] - now
+            if delay > 0:
+                t += delay
+                from_stop = True
+            self.crossing_free[src] = now + max(delay, 0.0) + kin.crossing_s
+        if f.seg_dir[seg] != fleet.heading[r]:
+            t += kin.turn_s
+            from_stop = True
+            fleet.heading[r] = f.seg_dir[seg]
+        if from_stop:
+            t += kin.accel_pen_s
+        self.release_hold(r)
+        segment = self.segments[seg]
+        fleet.hold[r] = segment
+        segment.users.append(r)
+        self._metrics.lane_change(1)
+        end = max(now + t, segment.last_exit + kin.cell_s)
+        segment.last_exit = end
+        fleet.moving[r] = True
+        self._events.push(end, _SEG_END, r, seg)
+
+    # ------------------------------------------------------------ events
+
+    def on_wake(self, seg: int, _unused: object) -> None:
+        """Admit robots waiting at the mouth of ``seg`` while it has room."""
+        segment = self.segments[seg]
+        waiters = segment.waiters
+        while waiters and len(segment.users) < segment.capacity:
+            r, cells, crossing = waiters.popleft()
+            self._fleet.waiting[r] = False
+            self._enter(r, seg, cells, crossing)
+
+    def on_wait_timeout(self, r: int, info: tuple[int, int]) -> None:
+        """Deadlock back-off: a robot still waiting on the same wait enters over capacity."""
+        seg, token = info
+        fleet = self._fleet
+        if not fleet.waiting[r] or token != fleet.wait_token[r]:
+            return
+        segment = self.segments[seg]
+        for i, (wr, cells, crossing) in enumerate(segment.waiters):
+            if wr == r:
+                del segment.waiters[i]
+                fleet.waiting[r] = False
+                self._metrics.deadlock_recoveries += 1
+                self._enter(r, seg, cells, crossing)
+                fleet.forced[r] = len(segment.users) > segment.capacity
+                return
+
+    def on_seg_end(self, r: int, seg: int) -> None:
+        goal = self._fleet.goal[r]
+        if type(goal) is StoreGoal and goal.last_leg:
+            # The side lane into the destination block: it turns off mid-lane.
+            self._storage.reach_cell(r)
+            return
+        if self.segments[seg].users[0] != r:
+            # Lanes are one robot wide: it waits behind the robot ahead.
+            self._fleet.blocked[r] = True
+            self._fleet.moving[r] = False
+            return
+        self._at_node(r, seg)
+
+    def on_head(self, r: int, seg: int) -> None:
+        fleet = self._fleet
+        segment = self.segments[seg]
+        if fleet.blocked[r] and fleet.hold[r] is segment and segment.users[0] == r:
+            fleet.blocked[r] = False
+            self._at_node(r, seg)
+
+    # ------------------------------------------------------------ routing
+
+    def _at_node(self, r: int, seg: int) -> None:
+        f = self.floor
+        node = f.seg_dst[seg]
+        self._fleet.node[r] = node
+        self._fleet.xy[r] = f.node_xy[node]
+        self.depart_node(r)
+
+    def depart_node(self, r: int) -> None:
+        """At its crossing, robot ``r`` takes the next segment toward its goal:
+        its station's queue space, or the side lane into its put-away block."""
+        f, fleet = self.floor, self._fleet
+        node, goal = fleet.node[r], fleet.goal[r]
+        if type(goal) is StationGoal:
+            s = goal.request.station
+            st_node = f.stations[s].node
+            if node == st_node:
+                self._stations.arrive(r, s)
+                return
+            seg = f.next_seg_table(st_node)[node]
+            self.request_segment(r, seg, f.seg_cells[seg])
+            return
+        if type(goal) is not StoreGoal:
+            raise AssertionError(f"robot {r} at crossing {node} has no destination ({goal!r})")
+        ex = goal.exit
+        if node == ex.node:
+            goal.last_leg = True
+            self.request_segment(r, ex.seg_in, ex.cells)
+            return
+        seg = f.next_seg_table(ex.node)[node]
+        self.request_segment(r, seg, f.seg_cells[seg])
+
+    def leave_block(self, r: int, block: int, cell: int) -> None:
+        """Laden robot ``r`` at boundary ``cell`` of ``block`` starts its lane
+        trip by the side lane that leads soonest to its goal."""
+        f, fleet = self.floor, self._fleet
+        goal = fleet.goal[r]
+        if type(goal) is StationGoal:
+            dest = f.stations[goal.request.station].node
+        elif type(goal) is StoreGoal:
+            dest = goal.exit.node
+        else:
+            raise AssertionError(f"robot {r} leaves block {block} with no destination ({goal!r})")
+        best = min(f.block_exits[block][cell], key=lambda e: (e.cells + f.pitch * f.hops(e.node, dest), e.node))
+        fleet.moving[r] = False
+        self.request_segment(r, best.seg, best.cells, crossing=False)

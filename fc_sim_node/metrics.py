@@ -1,0 +1,220 @@
+"""What the simulator measures: time integrals, throughput windows, run totals.
+
+Integrals (robots in lanes, stations online, requests outstanding) are
+advanced whenever their integrand is about to change, so means over any
+span are exact. A window ``[t_start, t_end)`` closes every ``window_s``.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+from fc_sim_node.events import EventKind
+from fc_sim_node.fleet import STATE_NAMES
+
+if TYPE_CHECKING:
+    from fc_sim_node.events import EventQueue
+    from fc_sim_node.fleet import Fleet
+    from fc_sim_node.floor import Floor
+    from fc_sim_node.stations import Request, Stations
+
+
+@dataclass
+class WindowReport:
+    """Measurements over ``[t_start, t_end)``; maps onto msgs_schema/Throughput."""
+
+    t_start: float
+    t_end: float
+    completed: int
+    rate_per_hour: float
+    station_ids: list[str]
+    station_completed: list[int]
+    rho: float
+    queue_limit: int
+    mean_retrieval_time_s: float
+    digs_per_retrieval: float
+    slides_per_retrieval: float
+    station_utilisation: float
+    lane_occupancy: float
+    robot_state_names: list[str]
+    robot_state_counts: list[int]
+
+
+@dataclass
+class StationSnapshot:
+    """One station now; maps onto msgs_schema/StationState."""
+
+    id: str
+    online: bool
+    queue_limit: int
+    requests_queued: int
+    robots_waiting: int
+    served: int
+    utilisation: float
+
+
+@dataclass
+class _Tally:
+    """Sums over the open window."""
+
+    n_stations: int
+    completed: int = 0
+    retrieval_s: float = 0.0
+    digs: int = 0
+    slides: int = 0
+    busy_s: float = 0.0          # station picking time
+    lane_area: float = 0.0       # robot-seconds in lanes
+    online_area: float = 0.0     # station-seconds online
+    station_completed: list[int] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.station_completed = [0] * self.n_stations
+
+
+class Metrics:
+    """Counters, integrals and windows of one run."""
+
+    def __init__(self, floor: Floor, events: EventQueue, fleet: Fleet, window_s: float):
+        self.floor, self._events, self._fleet = floor, events, fleet
+        self.window_s = window_s
+        self.events = 0
+        self.completed = 0
+        self.sum_retrieval_s = 0.0
+        self.sum_dig = self.sum_slide = 0
+        self.planner_calls = 0
+        self.planner_ms = 0.0
+        self.planner_failures: collections.Counter[str] = collections.Counter()
+        self.last_planner_exception = ""
+        self.deadlock_recoveries = 0
+        self.cancelled = self.retargeted = self.redirected = 0
+        self.plans_started = 0
+        self.digs = self.slides = 0
+        self.shuffled_putaways = self.putaway_slides = 0
+        self.lane_robots = 0
+        self.lane_area = 0.0
+        self._lane_last = 0.0
+        self.online_area = 0.0
+        self._online_last = 0.0
+        self.outstanding_area = 0.0
+        self.window_start = 0.0
+        self.window = _Tally(len(floor.stations))
+
+    def connect(self, stations: Stations) -> None:
+        self._stations = stations
+
+    # ------------------------------------------------------------ integrals
+
+    def lane_change(self, delta: int) -> None:
+        """Robots in lanes change by ``delta`` now."""
+        now = self._events.now
+        dt = now - self._lane_last
+        self.lane_area += self.lane_robots * dt
+        self.window.lane_area += self.lane_robots * dt
+        self._lane_last = now
+        self.lane_robots += delta
+
+    def online_change(self) -> None:
+        """Stations online or requests outstanding are about to change now."""
+        now = self._events.now
+        dt = now - self._online_last
+        n = sum(self._stations.online)
+        self.online_area += n * dt
+        self.window.online_area += n * dt
+        self.outstanding_area += self._stations.outstanding_total * dt
+        self._online_last = now
+
+    def flush(self) -> None:
+        self.lane_change(0)
+        self.online_change()
+
+    def retrieval_done(self, s: int, pick_start: float, req: Request) -> None:
+        """Station ``s`` finished the pick of ``req`` (begun at ``pick_start``)."""
+        assert req.t_presented is not None
+        now = self._events.now
+        w = self.window
+        w.busy_s += now - max(pick_start, self.window_start)
+        w.station_completed[s] += 1
+        self.completed += 1
+        wait_s = req.t_presented - req.t_issued
+        w.completed += 1
+        w.retrieval_s += wait_s
+        w.digs += req.n_dig
+        w.slides += req.n_slide
+        self.sum_retrieval_s += wait_s
+        self.sum_dig += req.n_dig
+        self.sum_slide += req.n_slide
+
+    # ------------------------------------------------------------ reports
+
+    def close_window(self) -> WindowReport:
+        """Close the open window now, open the next, and schedule its end."""
+        self.flush()
+        st = self._stations
+        t0, t1 = self.window_start, self._events.now
+        span = t1 - t0
+        w = self.window
+        for since in st.busy_since:
+            if since is not None:
+                w.busy_s += t1 - max(since, t0)
+        done = w.completed
+        nan = math.nan
+        report = WindowReport(
+            t_start=t0, t_end=t1, completed=done, rate_per_hour=done * 3600.0 / span,
+            station_ids=[s.id for s in self.floor.stations],
+            station_completed=list(w.station_completed), rho=st.rho, queue_limit=st.queue_limit,
+            mean_retrieval_time_s=w.retrieval_s / done if done else nan,
+            digs_per_retrieval=w.digs / done if done else nan,
+            slides_per_retrieval=w.slides / done if done else nan,
+            station_utilisation=min(1.0, w.busy_s / w.online_area) if w.online_area else 0.0,
+            lane_occupancy=w.lane_area / (self.floor.lane_capacity * span),
+            robot_state_names=list(STATE_NAMES), robot_state_counts=list(self._fleet.state_counts),
+        )
+        self.window = _Tally(len(self.floor.stations))
+        self.window_start = t1
+        self._events.push(t1 + self.window_s, EventKind.WINDOW)
+        return report
+
+    def station_states(self) -> list[StationSnapshot]:
+        st, now = self._stations, self._events.now
+        out = []
+        for s, station in enumerate(self.floor.stations):
+            busy = st.busy_so_far_s(s, now)
+            out.append(StationSnapshot(station.id, st.online[s], st.queue_limit, st.outstanding[s],
+                                       len(st.space[s].users) + len(st.space[s].waiters), st.served[s],
+                                       min(1.0, busy / now) if now > 0 else 0.0))
+        return out
+
+    def summary(self, seed: int, event_times_s: list[float]) -> dict:
+        """Run totals, JSON-able (no NaN: undefined means are None)."""
+        self.flush()
+        st, fleet, f = self._stations, self._fleet, self.floor
+        t = self._events.now
+        done = self.completed
+        busy = sum(st.busy_s) + sum(t - b for b in st.busy_since if b is not None)
+        shares = fleet.state_shares(t)
+        return {
+            "map": f.name, "robots": fleet.n, "seed": seed, "sim_s": t,
+            "rho": st.rho, "queue_limit": st.queue_limit,
+            "completed": done, "rate_per_hour": done * 3600.0 / t if t > 0 else 0.0,
+            "mean_retrieval_time_s": self.sum_retrieval_s / done if done else None,
+            "digs_per_retrieval": self.sum_dig / done if done else None,
+            "slides_per_retrieval": self.sum_slide / done if done else None,
+            "station_utilisation": busy / self.online_area if self.online_area > 0 else 0.0,
+            "lane_occupancy": self.lane_area / (f.lane_capacity * t) if t > 0 else 0.0,
+            "mean_requests_outstanding": self.outstanding_area / t if t > 0 else 0.0,
+            "robot_state_share": dict(zip(STATE_NAMES, shares)),
+            "plans_started": self.plans_started, "digs": self.digs, "slides": self.slides,
+            "planner_calls": self.planner_calls, "planner_ms": self.planner_ms,
+            "planner_failures": dict(sorted(self.planner_failures.items())),
+            "last_planner_exception": self.last_planner_exception,
+            "requests_pending": len(st.pending), "requests_cancelled": self.cancelled,
+            "requests_retargeted": self.retargeted, "requests_redirected": self.redirected,
+            "deadlock_recoveries": self.deadlock_recoveries, "shuffled_putaways": self.shuffled_putaways,
+            "putaway_slides": self.putaway_slides,
+            "events": self.events,
+            "event_times_s": list(event_times_s),
+            "station_served": {s.id: st.served[i] for i, s in enumerate(f.stations)},
+        }

@@ -1,0 +1,272 @@
+"""Storage: which pod stands where, which pods are wanted, and put-away.
+
+Blocks are ``size x size`` cells; ``occ[b][k]`` is the pod on local cell
+``k`` of block ``b`` or ``FREE``. A pod off the floor's storage (lifted out
+of its block, on a robot) has block ``NOT_STORED``.
+
+Put-away (a picked or dug pod going back to storage) is a policy injected
+like the planner: ``PutAwayPolicy.choose`` reserves a cell and returns the
+robot's ``StoreGoal``. The default, ``NearestBlockPutAway``, is the model's
+rule (docs/simulator.md, "Put-away").
+"""
+
+from __future__ import annotations
+
+import bisect
+import collections
+import random
+from typing import TYPE_CHECKING, NamedTuple, Protocol
+
+from fc_digout.plan import FREE
+from fc_sim_node.events import EventKind
+from fc_sim_node.fleet import NO_POD, StoreGoal
+
+if TYPE_CHECKING:
+    from fc_sim_node.digout import Digouts
+    from fc_sim_node.events import EventQueue
+    from fc_sim_node.fleet import Fleet
+    from fc_sim_node.floor import Floor
+    from fc_sim_node.kinematics import Kinematics
+    from fc_sim_node.lanes import Lanes
+    from fc_sim_node.metrics import Metrics
+    from fc_sim_node.stations import Stations
+
+NOT_STORED = -1
+"""Block of a pod that is on a robot, not in storage."""
+
+_STORED = EventKind.STORED
+
+
+class PutAwayPolicy(Protocol):
+    """Chooses where a laden robot stores its pod."""
+
+    def choose(self, storage: Storage, from_node: int, exclude: int | None) -> StoreGoal | None:
+        """Reserve a cell (never in block ``exclude``) for a robot at crossing
+        ``from_node`` and return its goal, or None when no cell can be had now."""
+        ...
+
+
+class _WaitingPutAway(NamedTuple):
+    """A laden robot that found no cell: it retries from where it is."""
+
+    robot: int
+    from_node: int
+    from_block: int | None   # block whose boundary cell it stands on, or None at a crossing
+    from_cell: int | None
+
+
+class Storage:
+    """Pods in blocks, block flags, popularity, and the put-away trips.
+
+    Pods are placed at random (``storage_density`` of each block's cells)
+    and ranked at random for popularity; ``draw_pod`` draws a stored,
+    unrequested pod with weight ``1 / rank^zipf_s``.
+    """
+
+    def __init__(self, floor: Floor, zipf_s: float, rng: random.Random, policy: PutAwayPolicy):
+        f = floor
+        self.floor = f
+        self.policy = policy
+        self.rng = rng
+        n_cells, per_block = f.cells_per_block, f.pods_per_block
+        self.occ: list[list[int]] = []
+        self.pod_block: list[int] = []
+        self.pod_cell: list[int] = []
+        pod = 0
+        for b in range(f.n_blocks):
+            cells = sorted(rng.sample(range(n_cells), per_block))
+            occ = [FREE] * n_cells
+            for k in cells:
+                occ[k] = pod
+                self.pod_block.append(b)
+                self.pod_cell.append(k)
+                pod += 1
+            self.occ.append(occ)
+        self.n_pods = pod
+        self.pod_requested = [False] * pod
+        self.locked = [False] * f.n_blocks        # a plan is running in the block
+        self.inbound = [0] * f.n_blocks           # pods on their way into the block
+        self.demand = [0] * f.n_blocks            # pending requests for pods of the block
+        self.retry_at = [0.0] * f.n_blocks        # planner back-off ends
+        self.reach: list[list[int] | None] = [None] * f.n_blocks   # free edge cells, None when stale
+        self.reserved: list[set[int]] = [set() for _ in range(f.n_blocks)]
+        ranked = list(range(pod))
+        rng.shuffle(ranked)
+        self._pod_by_rank = ranked
+        acc, self._zipf_cum = 0.0, []
+        for k in range(pod):
+            acc += 1.0 / (k + 1) ** zipf_s
+            self._zipf_cum.append(acc)
+        self.home_node = [f.block_exits[b][0][0].node for b in range(f.n_blocks)]
+        self.waiting: collections.deque[_WaitingPutAway] = collections.deque()
+
+    def connect(self, events: EventQueue, kin: Kinematics, fleet: Fleet, lanes: Lanes,
+                stations: Stations, digouts: Digouts, metrics: Metrics) -> None:
+        self._events, self._kin, self._fleet, self._lanes = events, kin, fleet, lanes
+        self._stations, self._digouts, self._metrics = stations, digouts, metrics
+
+    # ------------------------------------------------------------ state
+
+    def draw_pod(self) -> int:
+        """A stored, unrequested pod by popularity; -1 when 64 draws find none."""
+        cum, rng = self._zipf_cum, self.rng
+        for _ in range(64):
+            k = bisect.bisect_left(cum, rng.random() * cum[-1])
+            pod = self._pod_by_rank[min(k, self.n_pods - 1)]
+            if not self.pod_requested[pod] and self.pod_block[pod] != NOT_STORED:
+                return pod
+        return -1
+
+    def free_edge_cells(self, b: int) -> list[int]:
+        """Free, unreserved boundary cells of block ``b`` (a laden robot reaches
+        a cell only through free cells, so put-away fills a block from its edge)."""
+        occ, res, bnd = self.occ[b], self.reserved[b], self.floor.boundary
+        return [k for k in range(len(occ)) if bnd[k] and occ[k] == FREE and k not in res]
+
+    def edge_cells(self, b: int) -> list[int]:
+        """``free_edge_cells`` of ``b``, cached until the block changes."""
+        cells = self.reach[b]
+        if cells is None:
+            cells = self.reach[b] = self.free_edge_cells(b)
+        return cells
+
+    def reserve(self, b: int, cells: list[int], from_node: int, shift: tuple[int, ...] = ()) -> StoreGoal:
+        """Reserve one of ``cells`` (free edge cells) of block ``b``, the one
+        nearest ``from_node`` by lane, or, with a ``shift`` line from a free
+        inner cell to the edge, that inner cell; return the robot's goal."""
+        f = self.floor
+        entries = [shift[-1]] if shift else cells
+        entry, ex = min(((k, e) for k in entries for e in f.block_exits[b][k]),
+                        key=lambda ke: (f.hops(from_node, ke[1].node) * f.pitch + ke[1].cells, ke[0]))
+        cell = shift[0] if shift else entry
+        self.reserved[b].add(cell)
+        self.inbound[b] += 1
+        self.reach[b] = None
+        return StoreGoal(b, cell, ex, shift)
+
+    # ------------------------------------------------------- put-away trips
+
+    def put_away(self, r: int, from_node: int, from_block: int | None = None, from_cell: int | None = None) -> None:
+        """Send laden robot ``r`` to a put-away cell and on its way: from
+        ``from_cell`` of ``from_block`` when given (a dug pod), else from its
+        crossing. With no cell to be had it waits where it is until one frees."""
+        goal = self.policy.choose(self, from_node, from_block)
+        if goal is None:
+            self.waiting.append(_WaitingPutAway(r, from_node, from_block, from_cell))
+            return
+        self._fleet.goal[r] = goal
+        if from_block is None or from_cell is None:
+            self._lanes.depart_node(r)
+        else:
+            self._lanes.leave_block(r, from_block, from_cell)
+
+    def retry_waiting(self) -> None:
+        """Give every robot waiting for a cell another try, in order."""
+        for _ in range(len(self.waiting)):
+            self.put_away(*self.waiting.popleft())
+
+    def reach_cell(self, r: int) -> None:
+        """Robot ``r`` leaves the side lane into its block and lowers the pod
+        (after shifting a line of pods inward, for a shuffled put-away)."""
+        goal = self._fleet.goal[r]
+        assert isinstance(goal, StoreGoal)
+        self._lanes.release_hold(r)
+        kin = self._kin
+        t = kin.accel_pen_s + kin.turn_s + kin.lower_s
+        cell = goal.cell
+        if goal.shift:
+            # Each inward shift is a lift, a slide and a lower in the block.
+            t += (len(goal.shift) - 1) * (kin.lift_s + kin.slide_s + kin.lower_s)
+            cell = goal.shift[-1]
+        self._fleet.xy[r] = self.floor.cell_xy(goal.block, cell)
+        self._events.push(self._events.now + t, _STORED, r, 0)
+
+    def on_stored(self, r: int, _unused: object) -> None:
+        fleet = self._fleet
+        goal = fleet.goal[r]
+        assert isinstance(goal, StoreGoal)
+        b, cell, shift = goal.block, goal.cell, goal.shift
+        pod = fleet.pod[r]
+        occ = self.occ[b]
+        self.reserved[b].discard(cell)
+        if shift:
+            for into, out in zip(shift, shift[1:]):
+                moved = occ[out]
+                occ[into], occ[out] = moved, FREE
+                self.pod_cell[moved] = into
+            self._metrics.shuffled_putaways += 1
+            self._metrics.putaway_slides += len(shift) - 1
+            cell = shift[-1]
+        occ[cell] = pod
+        self.pod_block[pod], self.pod_cell[pod] = b, cell
+        self.inbound[b] -= 1
+        self.reach[b] = None
+        fleet.pod[r] = NO_POD
+        fleet.goal[r] = None
+        fleet.node[r] = self.home_node[b]
+        self._digouts.free_robot(r)
+        req = self._stations.pending_by_pod.get(pod)
+        if req is not None and req.block != b:
+            self.demand[req.block] -= 1
+            self.demand[b] += 1
+            req.block = b
+        if self.inbound[b] == 0 and self.demand[b]:
+            self._digouts.dirty = True
+        if self.waiting:
+            self.retry_waiting()
+
+
+class NearestBlockPutAway:
+    """The nearest block (lane hops from the robot) with no plan running and
+    a free edge cell, preferring blocks with no pending request; there, the
+    edge cell nearest by lane. With no free edge cell on the floor, a
+    shuffled put-away into the nearest block with no plan and no pod on its
+    way in: the pods between its shallowest free cell and the edge shift one
+    cell inward, and the pod is lowered on the edge cell that frees."""
+
+    def __init__(self, floor: Floor):
+        self.floor = floor
+        self._blocks_by_node: dict[int, list[int]] = {}
+        self._hole_paths = [hole_path(k, floor.size) for k in range(floor.cells_per_block)]
+
+    def choose(self, storage: Storage, from_node: int, exclude: int | None) -> StoreGoal | None:
+        f = self.floor
+        order = self._blocks_by_node.get(from_node)
+        if order is None:
+            home = storage.home_node
+            order = sorted(range(f.n_blocks), key=lambda b: (f.hops(from_node, home[b]), b))
+            self._blocks_by_node[from_node] = order
+        locked, demand = storage.locked, storage.demand
+        fallback = None
+        for b in order:
+            if b == exclude or locked[b]:
+                continue
+            cells = storage.edge_cells(b)
+            if not cells:
+                continue
+            if not demand[b]:
+                return storage.reserve(b, cells, from_node)
+            if fallback is None:
+                fallback = b
+        if fallback is not None:
+            return storage.reserve(fallback, storage.edge_cells(fallback), from_node)
+        for b in order:
+            if b == exclude or locked[b] or storage.inbound[b]:
+                continue
+            occ = storage.occ[b]
+            free = [k for k in range(len(occ)) if occ[k] == FREE]
+            if free:
+                hole = min(free, key=lambda k: (len(self._hole_paths[k]), k))
+                return storage.reserve(b, [hole], from_node, self._hole_paths[hole])
+        return None
+
+
+def hole_path(k: int, n: int) -> tuple[int, ...]:
+    """Cells from local cell ``k`` straight to the nearest edge of an n x n block."""
+    r, c = divmod(k, n)
+    dr, dc = min(((-1, 0, r), (1, 0, n - 1 - r), (0, -1, c), (0, 1, n - 1 - c)), key=lambda d: d[2])[:2]
+    path = [k]
+    while 0 < r < n - 1 and 0 < c < n - 1:
+        r, c = r + dr, c + dc
+        path.append(r * n + c)
+    return tuple(path)

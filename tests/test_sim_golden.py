@@ -1,0 +1,100 @@
+"""Golden traces: the simulator's full ordered event log on tiny floors.
+
+Each case runs a small floor with the test-local greedy planner and compares
+every event processed (time, kind, arguments), the windows and the summary
+with ``data/sim_golden.json.gz``, recorded before the simulator was split
+into sub-models. A refactoring must leave them equal; a deliberate model
+change rewrites the file (``python tests/test_sim_golden.py --write``) and
+says why in its commit.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import functools
+import gzip
+import json
+import pathlib
+import sys
+
+import pytest
+from test_floor import GOOD
+from test_sim_planner import failing_planner, greedy_plan
+
+from fc_digout.plan import CostWeights
+from fc_sim_node.floor import build_floor
+from fc_sim_node.simulation import SimConfig, Simulation
+
+GOLDEN = pathlib.Path(__file__).with_name("data") / "sim_golden.json.gz"
+
+SMALL = copy.deepcopy(GOOD)
+SMALL["blocks"].update(rows=3, cols=4)
+SMALL["floor"].update(width_cells=22, height_cells=19)
+SMALL["stations"]["list"] = [{"id": f"S{i}", "position": [3 + 5 * i, 0]} for i in range(4)]
+DENSE = copy.deepcopy(SMALL)
+DENSE["blocks"]["storage_density"] = 0.89   # one free cell per block: shuffled put-aways
+
+
+# name: (map, SimConfig fields, planner, {time: rho set then}, end time)
+CASES = {
+    "logout_login_rho": (SMALL, dict(robots=14, seed=3, rho=2.0, events=[
+        {"t_s": 900.0, "kind": "logout", "fraction": 0.5}, {"t_s": 1800.0, "kind": "login"}]),
+        1.0, {1200.0: 3.5}, 3600.0),
+    "failing_planner": (SMALL, dict(robots=20, seed=1, rho=2.0, events=[
+        {"t_s": 600.0, "kind": "logout", "fraction": 1.0}, {"t_s": 700.0, "kind": "login", "fraction": 1.0}]),
+        None, {}, 1800.0),
+    "dense_shuffled_putaway": (DENSE, dict(robots=30, seed=2, rho=3.0), 2.0, {}, 3000.0),
+    "congested_deadlock_backoff": (SMALL, dict(robots=60, seed=5, rho=6.0, deadlock_timeout_s=30.0), 0.0, {}, 2400.0),
+}
+
+
+def run_case(name: str) -> dict:
+    doc, fields, gamma, rho_at, end = CASES[name]
+    trace: list = []
+    planner = failing_planner() if gamma is None else functools.partial(greedy_plan,
+                                                                         weights=CostWeights(gamma=gamma))
+    sim = Simulation(build_floor(doc, "small.yaml"), SimConfig(**fields), planner,
+                     trace=lambda t, kind, a, b: trace.append([t, kind.name.lower(), a, b]))
+    windows = []
+    for t_set, rho in sorted(rho_at.items()):
+        windows += sim.run_until(t_set)
+        sim.set_rho(rho)
+    windows += sim.run_until(end)
+    summary = sim.summary()
+    summary.pop("planner_ms")  # wall time
+    # JSON round trip: tuples become lists, as in the file.
+    return json.loads(json.dumps({"trace": trace, "summary": summary,
+                                  "windows": [dataclasses.asdict(w) for w in windows]}))
+
+
+@pytest.fixture(scope="module")
+def golden() -> dict:
+    with gzip.open(GOLDEN, "rt", encoding="utf-8") as fh:
+        return json.load(fh)
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_event_log_windows_and_summary_match_the_golden_run(name, golden):
+    got, want = run_case(name), golden[name]
+    first = next((i for i, (g, w) in enumerate(zip(got["trace"], want["trace"])) if g != w),
+                 min(len(got["trace"]), len(want["trace"])))
+    assert len(got["trace"]) == len(want["trace"]) and first == len(want["trace"]), \
+        f"event {first} differs: got {got['trace'][first:first + 3]}, want {want['trace'][first:first + 3]}"
+    assert got["windows"] == want["windows"]
+    assert got["summary"] == want["summary"]
+
+
+def test_golden_cases_exercise_every_kind_of_event(golden):
+    kinds = {e[1] for case in golden.values() for e in case["trace"]}
+    assert kinds == {"seg_end", "step", "at_station", "pick_done", "stored", "wait_timeout", "window",
+                     "scenario", "retry", "wake", "head"}
+    assert golden["dense_shuffled_putaway"]["summary"]["shuffled_putaways"] > 0
+    assert golden["congested_deadlock_backoff"]["summary"]["deadlock_recoveries"] > 0
+    assert golden["failing_planner"]["summary"]["planner_failures"].keys() >= {"EXCEPTION", "INVALID_PLAN", "NO_PLAN"}
+
+
+if __name__ == "__main__" and sys.argv[1:] == ["--write"]:
+    with gzip.open(GOLDEN, "wt", encoding="utf-8") as fh:
+        json.dump({name: run_case(name) for name in sorted(CASES)}, fh)
+    print(f"wrote {GOLDEN}")
