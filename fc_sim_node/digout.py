@@ -19,9 +19,9 @@ import time
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, NamedTuple
 
-from fc_digout.plan import FREE, ActionType, DigoutRequest, Plan, PlanStatus
+from fc_digout.plan import FREE, Action, ActionType, DigoutRequest, Plan, PlanStatus
 from fc_sim_node.events import EventKind
-from fc_sim_node.fleet import NO_POD, PARKED, RobotState, StationGoal
+from fc_sim_node.fleet import AWAITING_CELL, NO_POD, RobotState, StationGoal
 from fc_sim_node.storage import NOT_STORED
 
 if TYPE_CHECKING:
@@ -76,8 +76,9 @@ def check_plan(occupancy: Sequence[int], size: int, boundary: Sequence[bool], ta
                plan: Plan) -> CheckedPlan:
     """Replay ``plan`` (actions in step order) on a ``size x size`` block.
 
-    Raises IllegalPlan when an action lifts a pod that is not at its cell or
-    already lifted; moves, lowers or digs a pod that is not lifted or not
+    Raises IllegalPlan when an action is not an ``Action`` with integer
+    step, pod and cells and a pod id >= 0; lifts a pod that is not at its
+    cell or already lifted; moves, lowers or digs a pod that is not lifted or not
     where it says; slides off the block, onto a pod or not to an adjacent
     cell; digs off a non-boundary cell or digs the target; has an unknown
     type; or when the plan does not end with the target lifted on a boundary
@@ -92,6 +93,11 @@ def check_plan(occupancy: Sequence[int], size: int, boundary: Sequence[bool], ta
     pos: list[int] = []               # crew robot's cell; -1 once gone with a dug pod
     grouped: dict[int, list[Move]] = {}
     n_dig = n_slide = 0
+    for a in plan.actions:
+        if not isinstance(a, Action) or not all(isinstance(v, int) for v in (a.step, a.pod, a.src, a.dst)):
+            raise IllegalPlan(f"malformed action {a!r}")
+        if a.pod < 0:
+            raise IllegalPlan(f"{_name(a.type)} of pod {a.pod}: not a pod id")
     for a in sorted(plan.actions, key=lambda a: a.step):
         t, p = a.type, a.pod
         if t == LIFT:
@@ -178,7 +184,7 @@ class PlanRun:
         self.crew: list[int | None] = [None] * crew_size
         self.crew_gone = [False] * crew_size
         self.crew_ready = [0.0] * crew_size
-        self.crew_cell = checked.crew_cells
+        self.crew_cell = list(checked.crew_cells)
         self.waiting = False
         self.target_crew = checked.target_crew
 
@@ -253,14 +259,17 @@ class Digouts:
         t0 = time.perf_counter()
         try:
             plan = self.planner(request)
+            if not isinstance(plan, Plan):
+                raise TypeError(f"the planner returned {type(plan).__name__}, not a Plan")
+            status = PlanStatus(plan.status)  # ValueError on an unknown status
         except Exception as err:  # a planner bug must not stop the floor
             m.planner_failures["EXCEPTION"] += 1
             m.last_planner_exception = f"{type(err).__name__}: {err}"
             return None
         finally:
             m.planner_ms += (time.perf_counter() - t0) * 1000.0
-        if plan.status not in (PlanStatus.OK, PlanStatus.BUDGET_EXHAUSTED) or not plan.actions:
-            m.planner_failures[PlanStatus(plan.status).name] += 1
+        if status not in (PlanStatus.OK, PlanStatus.BUDGET_EXHAUSTED) or not plan.actions:
+            m.planner_failures[status.name] += 1
             return None
         return plan
 
@@ -383,7 +392,7 @@ class Digouts:
                 fleet.set_state(r, _DIG_TRIP, now)
                 run.crew_gone[i] = True
                 fleet.node[r] = st.home_node[run.block]
-                fleet.goal[r] = PARKED
+                fleet.goal[r] = AWAITING_CELL
                 st.put_away(r, fleet.node[r], run.block, src)
         self._metrics.slides += sum(1 for m in step if m.action == SLIDE)
         st.reach[run.block] = None

@@ -58,17 +58,17 @@ class StoreGoal:
     last_leg: bool = False
 
 
-class Parked:
+class AwaitingCell:
     """Laden with nowhere to go yet: waiting for a put-away cell to be assigned."""
 
     __slots__ = ()
 
     def __repr__(self) -> str:
-        return "PARKED"
+        return "AWAITING_CELL"
 
 
-PARKED = Parked()
-Goal = StationGoal | StoreGoal | Parked | None
+AWAITING_CELL = AwaitingCell()
+Goal = StationGoal | StoreGoal | AwaitingCell | None
 
 
 class Fleet:

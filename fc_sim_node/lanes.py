@@ -6,8 +6,9 @@ and nobody waits at its mouth; otherwise it waits at the end of its current
 segment, which it keeps occupying, so queues spill back. Segments are
 single-file (no overtaking): a robot that reaches the end behind one that
 has not left waits behind it. A crossing passes one robot per
-``crossing_s``. A robot that has waited ``deadlock_timeout_s`` enters over
-capacity (back-off), so no wait chain lasts for ever.
+``crossing_s``. A robot that has waited ``deadlock_timeout_s`` enters at
+once, over capacity if the segment is still full (back-off, counted as a
+deadlock recovery), so no wait chain lasts for ever.
 
 Unladen robots drive under the pods and never use the lanes.
 """
@@ -126,7 +127,7 @@ class Lanes:
             self._enter(r, seg, cells, crossing)
 
     def on_wait_timeout(self, r: int, info: tuple[int, int]) -> None:
-        """Deadlock back-off: a robot still waiting on the same wait enters over capacity."""
+        """Deadlock back-off: a robot still waiting on the same wait enters now, over capacity if need be."""
         seg, token = info
         fleet = self._fleet
         if not fleet.waiting[r] or token != fleet.wait_token[r]:

@@ -1,5 +1,5 @@
 """A place of limited capacity that robots use in order: a lane segment or a
-station's queue space (as SimPy's ``Resource`` serves both)."""
+station's queue space (one abstraction for both, like SimPy's ``Resource``)."""
 
 from __future__ import annotations
 

@@ -31,12 +31,12 @@ from fc_digout.plan import FREE
 from fc_sim_node.config import RQ4_WINDOW_S, ScenarioEvent, SimConfig, rq4_events
 from fc_sim_node.digout import Digouts, Planner
 from fc_sim_node.events import EventKind, EventQueue
-from fc_sim_node.fleet import STATE_NAMES, Fleet
+from fc_sim_node.fleet import STATE_NAMES, Fleet, RobotState
 from fc_sim_node.floor import Floor
 from fc_sim_node.kinematics import Kinematics
 from fc_sim_node.lanes import Lanes
 from fc_sim_node.metrics import Metrics, StationSnapshot, WindowReport
-from fc_sim_node.resource import LaneSegment
+from fc_sim_node.resource import LaneSegment, QueueSpace
 from fc_sim_node.stations import Stations
 from fc_sim_node.storage import NearestBlockPutAway, PutAwayPolicy, Storage
 
@@ -120,7 +120,8 @@ class Simulation:
 
         Logging off cancels the station's pending (not yet planned) requests
         and redirects its in-flight ones to the online station with the
-        fewest outstanding requests (back to storage when none is online).
+        fewest outstanding requests; with none online they wait at their
+        station until it logs on again.
         """
         ids = [st.id for st in self.floor.stations]
         if station_id not in ids:
@@ -200,7 +201,10 @@ class Simulation:
             # one robot per lane cell, but for robots let in by the deadlock back-off
             assert len(seg.users) - sum(fleet.forced[r] for r in seg.users) <= seg.capacity, "lane over capacity"
         assert sum(held) == self.metrics.lane_robots
-        assert sum(fleet.state_counts) == fleet.n
+        assert fleet.state_counts == [fleet.state.count(s) for s in RobotState], "state counts out of date"
+        for r in range(fleet.n):
+            if fleet.state[r] == RobotState.AT_STATION:
+                assert type(fleet.hold[r]) is QueueSpace, f"robot {r} at a station outside its queue space"
         assert fleet.idle_count == sum(len(v) for v in fleet.idle_at.values())
         for space in stations.space:
             assert len(space.users) <= space.capacity, "station queue space overfull"

@@ -15,7 +15,7 @@ import random
 from typing import TYPE_CHECKING
 
 from fc_sim_node.events import EventKind
-from fc_sim_node.fleet import PARKED, RobotState, StationGoal
+from fc_sim_node.fleet import AWAITING_CELL, RobotState, StationGoal
 from fc_sim_node.resource import QueueSpace
 
 if TYPE_CHECKING:
@@ -32,7 +32,8 @@ _AT_STATION, _PICK_DONE = EventKind.AT_STATION, EventKind.PICK_DONE
 
 
 class Request:
-    """One retrieval: station ``station`` wants ``pod`` (in ``block``) presented.
+    """One retrieval: station ``station`` wants ``pod`` presented; ``block`` is
+    where the pod was last stored (updated when a dug pod is stored again).
 
     ``t_presented`` is None until the pick starts; ``fails`` counts planner
     failures; ``n_dig`` and ``n_slide`` are its plan's counts.
@@ -140,7 +141,7 @@ class Stations:
         Logging off cancels its pending (not yet planned) requests and
         redirects its in-flight ones to the online station with the fewest
         outstanding requests; with none online, pods wait at their station
-        until one logs on.
+        until it logs on again.
         """
         if self.online[s] == online:
             return
@@ -172,9 +173,11 @@ class Stations:
         space.users = collections.deque(r for r in space.users if r not in leaving)
         waiters = list(space.waiters)
         space.waiters.clear()
+        now = self._events.now
         for r in leaving:
             fleet.arrived[r] = False
             fleet.hold[r] = None
+            fleet.set_state(r, RobotState.TO_STATION, now)
             self._lanes.depart_node(r)
         for r in waiters:
             fleet.waiting[r] = False
@@ -286,7 +289,7 @@ class Stations:
         fleet.set_state(r, RobotState.PUT_AWAY, now)
         fleet.node[r] = self.floor.stations[s].node
         # It keeps its queue space until it enters a lane.
-        fleet.goal[r] = PARKED
+        fleet.goal[r] = AWAITING_CELL
         self._storage.put_away(r, fleet.node[r])
         self._try_pick(s)
 

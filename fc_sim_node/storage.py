@@ -42,7 +42,9 @@ class PutAwayPolicy(Protocol):
 
     def choose(self, storage: Storage, from_node: int, exclude: int | None) -> StoreGoal | None:
         """Reserve a cell (never in block ``exclude``) for a robot at crossing
-        ``from_node`` and return its goal, or None when no cell can be had now."""
+        ``from_node`` and return its goal, or None when no cell can be had now.
+        The goal must come from ``storage.reserve``, which marks the cell
+        reserved and counts the pod inbound (``on_stored`` undoes both)."""
         ...
 
 

@@ -138,6 +138,15 @@ def test_failing_planners_never_stall_the_floor():
     assert "RuntimeError" in s["last_planner_exception"]
 
 
+@pytest.mark.parametrize("answer", [None, "OK", Plan(status=99)])
+def test_a_planner_answering_garbage_never_stops_the_floor(answer):
+    sim = Simulation(small_floor(), SimConfig(robots=10, seed=1, rho=1), lambda request: answer)
+    run_checked(sim, 300.0)
+    s = sim.summary()
+    assert s["planner_failures"]["EXCEPTION"] == s["planner_calls"] > 0
+    assert s["last_planner_exception"].startswith(("TypeError", "ValueError"))
+
+
 def test_planner_that_never_plans_retargets_and_keeps_running():
     sim = Simulation(small_floor(), SimConfig(robots=10, seed=1, rho=1), lambda r: Plan(PlanStatus.NO_PLAN))
     sim.run_until(600.0)

@@ -76,10 +76,18 @@ def test_actions_of_one_step_run_together_in_step_order():
      "ends without the target pod 10 lifted"),
     ([(LIFT, T, 4, 4)], EDGE, "ends with the target pod 10 on inner cell 4"),
     ([], EDGE, "ends without the target pod 10 lifted"),
+    # FREE (-1) is no pod: lifting "it" off an empty cell must not pass as a pod at that cell
+    ([(LIFT, FREE, 0, 0), (SLIDE, FREE, 0, 2)], EDGE, "LIFT of pod -1: not a pod id"),
+    ([(LIFT, 11, 1, 1), (SLIDE, 11, 1.0, 0)], EDGE, "malformed action"),
 ])
 def test_illegal_plans_are_refused_naming_the_action(actions, boundary, reason):
     with pytest.raises(IllegalPlan, match=reason):
         check(plan(*actions), boundary)
+
+
+def test_actions_that_are_not_actions_are_refused():
+    with pytest.raises(IllegalPlan, match="malformed action"):
+        check(Plan(PlanStatus.OK, actions=[(LIFT, T, 4, 4)]))
 
 
 def test_the_block_given_is_not_changed():

@@ -2,10 +2,13 @@
 
 Each case runs a small floor with the test-local greedy planner and compares
 every event processed (time, kind, arguments), the windows and the summary
-with ``data/sim_golden.json.gz``, recorded before the simulator was split
-into sub-models. A refactoring must leave them equal; a deliberate model
-change rewrites the file (``python tests/test_sim_golden.py --write``) and
-says why in its commit.
+with ``data/sim_golden.json.gz``. The event logs were recorded before the
+simulator was split into sub-models; the robot state counts were
+re-recorded once since, when robots sent away from a logged-off station
+stopped counting as ``at_station`` (the event logs did not change). A
+refactoring must leave them equal; a deliberate model change rewrites the
+file (``python tests/test_sim_golden.py --write``) and says why in its
+commit.
 """
 
 from __future__ import annotations
