@@ -75,7 +75,7 @@ class Lanes:
         """Enter ``seg`` for ``cells`` cells now if it admits, else wait at its
         mouth. ``crossing``: the robot starts at the segment's crossing."""
         segment = self.segments[seg]
-        if len(segment.users) < segment.capacity and not segment.waiters:
+        if segment.admits():
             self._enter(r, seg, cells, crossing)
             return
         fleet = self._fleet
@@ -121,7 +121,7 @@ class Lanes:
         """Admit robots waiting at the mouth of ``seg`` while it has room."""
         segment = self.segments[seg]
         waiters = segment.waiters
-        while waiters and len(segment.users) < segment.capacity:
+        while waiters and segment.has_room():
             r, cells, crossing = waiters.popleft()
             self._fleet.waiting[r] = False
             self._enter(r, seg, cells, crossing)

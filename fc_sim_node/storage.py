@@ -119,17 +119,14 @@ class Storage:
                 return pod
         return -1
 
-    def free_edge_cells(self, b: int) -> list[int]:
-        """Free, unreserved boundary cells of block ``b`` (a laden robot reaches
-        a cell only through free cells, so put-away fills a block from its edge)."""
-        occ, res, bnd = self.occ[b], self.reserved[b], self.floor.boundary
-        return [k for k in range(len(occ)) if bnd[k] and occ[k] == FREE and k not in res]
-
     def edge_cells(self, b: int) -> list[int]:
-        """``free_edge_cells`` of ``b``, cached until the block changes."""
+        """Free, unreserved boundary cells of block ``b`` (a laden robot reaches
+        a cell only through free cells, so put-away fills a block from its
+        edge), cached in ``reach`` until the block changes."""
         cells = self.reach[b]
         if cells is None:
-            cells = self.reach[b] = self.free_edge_cells(b)
+            occ, res, bnd = self.occ[b], self.reserved[b], self.floor.boundary
+            cells = self.reach[b] = [k for k in range(len(occ)) if bnd[k] and occ[k] == FREE and k not in res]
         return cells
 
     def reserve(self, b: int, cells: list[int], from_node: int, shift: tuple[int, ...] = ()) -> StoreGoal:

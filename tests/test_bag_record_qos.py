@@ -2,25 +2,16 @@
 subscribed to before any publisher existed (as fc-run's recorder does)."""
 
 import signal
-import subprocess
-import sys
 import time
 
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from test_bag_ros import _log_times, _spawn, _wait_for
 
 from fc_bag import metadata as md
 from fc_bag.reader import Bag
 
 pytestmark = pytest.mark.ros
-
-
-def _until(condition, process, what, timeout_s=20.0):
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        assert process.poll() is None, process.communicate()
-        assert time.monotonic() < deadline, what
-        time.sleep(0.05)
 
 
 def _bag_topics(bag_dir):
@@ -35,24 +26,22 @@ def test_clock_subscribed_before_its_publisher_is_recorded_with_its_qos(tmp_path
 
     bag_dir = tmp_path / "bag"
     node = Node("qos_test_clock", context=rclpy_context)
-    process = subprocess.Popen([sys.executable, "-P", "-m", "fc_bag.recorder", "--out", str(bag_dir),
-                                "--topics", "/clock:rosgraph_msgs/msg/Clock"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = _spawn("fc_bag.recorder", "--out", bag_dir, "--topics", "/clock:rosgraph_msgs/msg/Clock")
     try:
-        _until(lambda: node.count_subscribers("/clock") >= 1, process, "recorder never subscribed")
-        _until(lambda: bag_dir.joinpath(md.METADATA_FILE).is_file(), process, "no metadata.yaml")
+        _wait_for(lambda: node.count_subscribers("/clock") >= 1, process, "recorder never subscribed")
+        _wait_for(lambda: bag_dir.joinpath(md.METADATA_FILE).is_file(), process, "no metadata.yaml")
         assert "/clock" not in _bag_topics(bag_dir)  # no publisher yet: not in the bag yet
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
         publisher = node.create_publisher(Clock, "/clock", qos)
         # The publisher is seen before any message is sent: the topic enters the bag with its QoS.
-        _until(lambda: "/clock" in _bag_topics(bag_dir), process, "/clock never entered the bag")
+        _wait_for(lambda: "/clock" in _bag_topics(bag_dir), process, "/clock never entered the bag")
         assert _bag_topics(bag_dir)["/clock"]["message_count"] == 0
-        _until(lambda: publisher.get_subscription_count() >= 1, process, "recorder never matched")
+        _wait_for(lambda: publisher.get_subscription_count() >= 1, process, "recorder never matched")
         for i in range(1, 6):
             publisher.publish(Clock(clock=Time(sec=i)))
             time.sleep(0.02)
-        time.sleep(0.5)
+        _wait_for(lambda: len(_log_times(bag_dir, "/clock")) == 5, process, "not every /clock recorded")
         process.send_signal(signal.SIGINT)
         _, err = process.communicate(timeout=15)
     finally:
