@@ -67,6 +67,13 @@ def rq4_events(fraction: float = 0.5, login_t_s: float | None = None) -> list[Sc
 class SimConfig:
     """One run's settings. Kinematics default to a Kiva-like drive unit.
 
+    Model options (docs/simulator.md, "Model options"): ``unladen_in_lanes``
+    sends unladen robots between blocks, parks and stations through the
+    lanes and crossings (False: straight under the stored pods, sharing
+    nothing); ``shuffle_helpers`` has a shuffled put-away's inward shifts done
+    by a helper robot from the idle pool (False: by the laden robot itself);
+    ``zipf_s`` is the skew of pod demand.
+
     ``events`` holds ScenarioEvents; dicts of the same fields are converted
     (ValueError naming the event and field when one is bad).
     """
@@ -85,6 +92,8 @@ class SimConfig:
     deadlock_timeout_s: float = 120.0
     retry_s: float = 20.0
     max_plan_failures: int = 3
+    unladen_in_lanes: bool = True
+    shuffle_helpers: bool = True
 
     def __post_init__(self) -> None:
         self.events = [ev if isinstance(ev, ScenarioEvent) else ScenarioEvent.from_dict(ev, f"SimConfig.events[{i}]")
@@ -100,6 +109,12 @@ class SimConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"SimConfig.{name} must be finite and >= 0, got {value!r}")
+        for name in ("unladen_in_lanes", "shuffle_helpers"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"SimConfig.{name} must be true or false, got {getattr(self, name)!r}")
+        if isinstance(self.max_plan_failures, bool) or not (isinstance(self.max_plan_failures, int)
+                                                             and self.max_plan_failures >= 1):
+            raise ValueError(f"SimConfig.max_plan_failures must be an integer >= 1, got {self.max_plan_failures!r}")
         if self.robots < 1:
             raise ValueError(f"SimConfig.robots must be >= 1, got {self.robots}")
         if self.robots > floor.cells_without_pod():

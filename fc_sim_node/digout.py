@@ -15,6 +15,8 @@ order). The robot that lifts the target carries it to its station.
 from __future__ import annotations
 
 import collections
+import functools
+import math
 import time
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, NamedTuple
@@ -159,6 +161,39 @@ def check_plan(occupancy: Sequence[int], size: int, boundary: Sequence[bool], ta
     if leftovers:
         steps.append(leftovers)
     return CheckedPlan(steps, crew_cell, carrier[target], n_dig, n_slide)
+
+
+def step_times(step: Sequence[Move], crew_ready: Sequence[float], crew_cell: list[int], now: float,
+               kin: Kinematics, n: int) -> dict[int, float]:
+    """When each crew robot of ``step`` is done with its moves in it.
+
+    A robot starts at ``max(now, crew_ready[i])`` from ``crew_cell[i]``
+    (updated in place as it moves); its moves run in order. A move onto or
+    off a cell that an earlier move of the step uses starts only when that
+    move is done: robots and lifted pods occupy cells, so moves of different
+    robots run at once only where their cells do not conflict.
+    """
+    ready: dict[int, float] = {}
+    cell_free: dict[int, float] = {}   # when the step's last move on a cell is done
+    for t, _p, src, dst, i in step:
+        if i not in ready:
+            ready[i] = max(now, crew_ready[i])
+        cells = (src, dst) if t == SLIDE else (src,)
+        start = max(ready[i], *(cell_free.get(c, 0.0) for c in cells))
+        if t == LIFT:
+            d = manhattan(crew_cell[i], src, n)
+            ready[i] = start + (kin.stop_to_stop_s(d) + kin.turn_s if d else 0.0) + kin.lift_s
+            crew_cell[i] = src
+        elif t == SLIDE:
+            ready[i] = start + kin.slide_s
+            crew_cell[i] = dst
+        elif t == LOWER:
+            ready[i] = start + kin.lower_s
+        else:  # DIG: one cell out of the block into the lane
+            ready[i] = start + kin.stop_to_stop_s(1)
+        for c in cells:
+            cell_free[c] = ready[i]
+    return ready
 
 
 def _name(t: object) -> str:
@@ -325,43 +360,43 @@ class Digouts:
     # ------------------------------------------------------------ execution
 
     def _assign_crew(self, run: PlanRun, i: int, r: int) -> None:
-        fleet, now = self._fleet, self._events.now
+        """Robot ``r`` becomes crew robot ``i``: it drives to the block's
+        crossing (through the lanes) and walks in under the pods."""
         run.crew[i] = r
+        run.crew_ready[i] = math.inf
+        self._fleet.set_state(r, _FETCH, self._events.now)
+        self._lanes.send_unladen(r, self._storage.home_node[run.block], functools.partial(self._crew_arrived, run, i))
+
+    def _crew_arrived(self, run: PlanRun, i: int, r: int) -> None:
+        fleet = self._fleet
         x, y = self.floor.cell_xy(run.block, run.crew_cell[i])
-        nx, ny = fleet.xy[r]
-        cells = abs(x - nx) + abs(y - ny)
-        run.crew_ready[i] = now + self._kin.stop_to_stop_s(cells) + self._kin.turn_s
-        fleet.set_state(r, _FETCH, now)
+        fleet.node[r] = self._storage.home_node[run.block]
+        run.crew_ready[i] = self._kin.walk_end(self._events.now, fleet.xy[r], (x, y))
         fleet.xy[r] = (x, y)
+        if run.waiting:
+            run.waiting = False
+            self._run_step(run)
 
     def _run_step(self, run: PlanRun) -> None:
-        """Schedule the end of the current step, or wait for a crew robot not yet assigned."""
+        """Schedule the end of the current step, or wait for a crew robot not
+        yet assigned or still on its way. Moves of one step run at once on
+        their robots, but a move onto or off a cell that an earlier move of
+        the step uses waits until that move is done (robots and lifted pods
+        occupy cells)."""
         fleet, kin, now = self._fleet, self._kin, self._events.now
-        n = self.floor.size
-        ready: dict[int, float] = {}
-        for t, _p, src, dst, i in run.steps[run.step]:
-            r = run.crew[i]
-            if r is None:
+        step = run.steps[run.step]
+        for m in step:
+            if run.crew[m.crew] is None or run.crew_ready[m.crew] == math.inf:
                 run.waiting = True
-                if run not in self.crew_waiters:
+                if run.crew[m.crew] is None and run not in self.crew_waiters:
                     self.crew_waiters.append(run)
                 return
-            if i not in ready:
-                ready[i] = max(now, run.crew_ready[i])
-                if fleet.state[r] == _FETCH and ready[i] <= now:
-                    fleet.set_state(r, _IN_BLOCK, now)
-            start = ready[i]
-            if t == LIFT:
-                d = manhattan(run.crew_cell[i], src, n)
-                ready[i] = start + (kin.stop_to_stop_s(d) + kin.turn_s if d else 0.0) + kin.lift_s
-                run.crew_cell[i] = src
-            elif t == SLIDE:
-                ready[i] = start + kin.slide_s
-                run.crew_cell[i] = dst
-            elif t == LOWER:
-                ready[i] = start + kin.lower_s
-            else:  # DIG: one cell out of the block into the lane
-                ready[i] = start + kin.stop_to_stop_s(1)
+        for m in step:
+            r = run.crew[m.crew]
+            assert r is not None
+            if fleet.state[r] == _FETCH and run.crew_ready[m.crew] <= now:
+                fleet.set_state(r, _IN_BLOCK, now)
+        ready = step_times(step, run.crew_ready, run.crew_cell, now, kin, self.floor.size)
         end = max(ready.values())
         for i in ready:
             run.crew_ready[i] = ready[i]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import collections
 import enum
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -23,7 +24,7 @@ class RobotState(enum.IntEnum):
     """What a robot is doing, for the time shares and window counts."""
 
     IDLE = 0
-    FETCH = 1        # driving unladen under the pods to a plan's block
+    FETCH = 1        # driving unladen to a plan's block (or a shuffle helper to its block)
     IN_BLOCK = 2     # executing plan steps
     DIG_TRIP = 3     # carrying a dug pod to another block
     TO_STATION = 4   # carrying a target pod to its station
@@ -48,7 +49,7 @@ class StoreGoal:
     ``shift`` is empty for an edge cell; for a shuffled put-away it is the
     line of cells from the reserved inner cell to the edge whose pods shift
     one cell inward first. ``last_leg`` is set once the robot is on the side
-    lane into the block.
+    lane into the block; ``helper`` is the robot doing the shifts, or -1.
     """
 
     block: int
@@ -56,6 +57,17 @@ class StoreGoal:
     exit: BlockExit
     shift: tuple[int, ...]
     last_leg: bool = False
+    helper: int = -1
+
+
+@dataclass(slots=True)
+class UnladenGoal:
+    """Drive unladen through the lanes to crossing ``node``, then call
+    ``on_arrival(robot)`` (a digout crew robot or a shuffle helper reaching
+    its block)."""
+
+    node: int
+    on_arrival: Callable[[int], None]
 
 
 class AwaitingCell:
@@ -68,7 +80,7 @@ class AwaitingCell:
 
 
 AWAITING_CELL = AwaitingCell()
-Goal = StationGoal | StoreGoal | AwaitingCell | None
+Goal = StationGoal | StoreGoal | UnladenGoal | AwaitingCell | None
 
 
 class Fleet:

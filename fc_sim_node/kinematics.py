@@ -27,6 +27,12 @@ class Kinematics:
         self.slide_s = self.stop_to_stop_s(1) + turn_s
         self.crossing_s = cell_m / speed_m_s
 
+    def walk_end(self, start_s: float, a: tuple[float, float], b: tuple[float, float]) -> float:
+        """When a robot leaving at ``start_s`` unladen under the pods from cell
+        ``a`` reaches cell ``b``: Manhattan distance, standstill to standstill,
+        one turn."""
+        return start_s + self.stop_to_stop_s(abs(a[0] - b[0]) + abs(a[1] - b[1])) + self.turn_s
+
     def stop_to_stop_s(self, cells: float) -> float:
         """Travel time of ``cells`` from standstill to standstill (0 for none)."""
         if cells <= 0:

@@ -10,15 +10,20 @@ has not left waits behind it. A crossing passes one robot per
 once, over capacity if the segment is still full (back-off, counted as a
 deadlock recovery), so no wait chain lasts for ever.
 
-Unladen robots drive under the pods and never use the lanes.
+Unladen robots (digout crews, shuffle helpers) drive to a block through the
+lanes too, sharing segments and crossings with laden ones (``send_unladen``);
+only inside blocks do they pass under stored pods. With
+``unladen_in_lanes`` off they drive straight under the pods and never load
+the lanes (the model before the option existed).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from fc_sim_node.events import EventKind
-from fc_sim_node.fleet import StationGoal, StoreGoal
+from fc_sim_node.fleet import StationGoal, StoreGoal, UnladenGoal
 from fc_sim_node.resource import LaneSegment
 
 if TYPE_CHECKING:
@@ -37,8 +42,9 @@ class Lanes:
     """The lane segments and crossings of one floor, and robots' trips along them."""
 
     def __init__(self, floor: Floor, events: EventQueue, kin: Kinematics, fleet: Fleet,
-                 metrics: Metrics, deadlock_timeout_s: float):
+                 metrics: Metrics, deadlock_timeout_s: float, unladen_in_lanes: bool = True):
         self.floor = floor
+        self.unladen_in_lanes = unladen_in_lanes
         self.segments = [LaneSegment(s, cap) for s, cap in enumerate(floor.seg_cap)]
         self.crossing_free = [0.0] * floor.n_nodes    # when a crossing is clear for the next robot
         self.deadlock_timeout_s = deadlock_timeout_s
@@ -164,6 +170,17 @@ class Lanes:
 
     # ------------------------------------------------------------ routing
 
+    def send_unladen(self, r: int, node: int, on_arrival: Callable[[int], None]) -> None:
+        """Unladen robot ``r``, at its crossing, drives through the lanes to
+        crossing ``node`` and then calls ``on_arrival(r)``; at once when it is
+        there already or when unladen robots do not use the lanes."""
+        fleet = self._fleet
+        if not self.unladen_in_lanes or fleet.node[r] == node:
+            on_arrival(r)
+            return
+        fleet.goal[r] = UnladenGoal(node, on_arrival)
+        self.depart_node(r)
+
     def _at_node(self, r: int, seg: int) -> None:
         f = self.floor
         node = f.seg_dst[seg]
@@ -173,9 +190,20 @@ class Lanes:
 
     def depart_node(self, r: int) -> None:
         """At its crossing, robot ``r`` takes the next segment toward its goal:
-        its station's queue space, or the side lane into its put-away block."""
+        its station's queue space, the side lane into its put-away block, or
+        (unladen) the crossing of the block it is sent to."""
         f, fleet = self.floor, self._fleet
         node, goal = fleet.node[r], fleet.goal[r]
+        if type(goal) is UnladenGoal:
+            if node == goal.node:
+                fleet.goal[r] = None
+                self.release_hold(r)
+                fleet.moving[r] = False
+                goal.on_arrival(r)
+                return
+            seg = f.next_seg_table(goal.node)[node]
+            self.request_segment(r, seg, f.seg_cells[seg])
+            return
         if type(goal) is StationGoal:
             s = goal.request.station
             st_node = f.stations[s].node

@@ -67,10 +67,11 @@ class Simulation:
         self.kinematics = Kinematics(floor.cell_m, config.speed_m_s, config.accel_m_s2, config.turn_s,
                                      config.lift_s, config.lower_s)
         self.storage = Storage(floor, config.zipf_s, random.Random(f"{seed}:pods"),
-                               putaway or NearestBlockPutAway(floor))
+                               putaway or NearestBlockPutAway(floor), config.shuffle_helpers)
         self.fleet = Fleet(floor, config.robots)
         self.metrics = Metrics(floor, self.events, self.fleet, config.window_s)
-        self.lanes = Lanes(floor, self.events, self.kinematics, self.fleet, self.metrics, config.deadlock_timeout_s)
+        self.lanes = Lanes(floor, self.events, self.kinematics, self.fleet, self.metrics, config.deadlock_timeout_s,
+                           config.unladen_in_lanes)
         self.stations = Stations(floor, self.events, self.kinematics, self.fleet, random.Random(f"{seed}:pick"))
         self.digouts = Digouts(floor, self.events, self.kinematics, self.fleet, planner, config.retry_s,
                                config.max_plan_failures)

@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import bisect
 import collections
+import functools
 import random
 from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 from fc_digout.plan import FREE
 from fc_sim_node.events import EventKind
-from fc_sim_node.fleet import NO_POD, StoreGoal
+from fc_sim_node.fleet import NO_POD, RobotState, StoreGoal
 
 if TYPE_CHECKING:
     from fc_sim_node.digout import Digouts
@@ -65,10 +66,12 @@ class Storage:
     unrequested pod with weight ``1 / rank^zipf_s``.
     """
 
-    def __init__(self, floor: Floor, zipf_s: float, rng: random.Random, policy: PutAwayPolicy):
+    def __init__(self, floor: Floor, zipf_s: float, rng: random.Random, policy: PutAwayPolicy,
+                 shuffle_helpers: bool = True):
         f = floor
         self.floor = f
         self.policy = policy
+        self.shuffle_helpers = shuffle_helpers
         self.rng = rng
         n_cells, per_block = f.cells_per_block, f.pods_per_block
         self.occ: list[list[int]] = []
@@ -165,20 +168,45 @@ class Storage:
             self.put_away(*self.waiting.popleft())
 
     def reach_cell(self, r: int) -> None:
-        """Robot ``r`` leaves the side lane into its block and lowers the pod
-        (after shifting a line of pods inward, for a shuffled put-away)."""
-        goal = self._fleet.goal[r]
+        """Robot ``r`` leaves the side lane into its block and lowers the pod.
+        For a shuffled put-away a line of pods first shifts one cell inward:
+        a helper robot from the idle pool drives there and does the shifts
+        (with ``shuffle_helpers``, when one is idle), else ``r`` does them."""
+        fleet, kin = self._fleet, self._kin
+        goal = fleet.goal[r]
         assert isinstance(goal, StoreGoal)
         self._lanes.release_hold(r)
-        kin = self._kin
-        t = kin.accel_pen_s + kin.turn_s + kin.lower_s
-        cell = goal.cell
-        if goal.shift:
-            # Each inward shift is a lift, a slide and a lower in the block.
-            t += (len(goal.shift) - 1) * (kin.lift_s + kin.slide_s + kin.lower_s)
-            cell = goal.shift[-1]
-        self._fleet.xy[r] = self.floor.cell_xy(goal.block, cell)
-        self._events.push(self._events.now + t, _STORED, r, 0)
+        lower_s = kin.accel_pen_s + kin.turn_s + kin.lower_s
+        if not goal.shift:
+            fleet.xy[r] = self.floor.cell_xy(goal.block, goal.cell)
+            self._events.push(self._events.now + lower_s, _STORED, r, 0)
+            return
+        # Each inward shift is a lift, a slide and a lower in the block.
+        shifts_s = (len(goal.shift) - 1) * (kin.lift_s + kin.slide_s + kin.lower_s)
+        fleet.xy[r] = self.floor.cell_xy(goal.block, goal.shift[-1])
+        if self.shuffle_helpers:
+            h = fleet.take_idle(self.home_node[goal.block])
+            if h >= 0:
+                goal.helper = h
+                fleet.set_state(h, RobotState.FETCH, self._events.now)
+                self._lanes.send_unladen(h, self.home_node[goal.block],
+                                         functools.partial(self._helper_arrived, r, shifts_s + lower_s))
+                return
+            self._metrics.shuffles_without_helper += 1
+        self._events.push(self._events.now + shifts_s + lower_s, _STORED, r, 0)
+
+    def _helper_arrived(self, r: int, work_s: float, h: int) -> None:
+        """Helper ``h`` walks in to the first pod to shift; ``r`` lowers its pod when the shifts are done."""
+        fleet = self._fleet
+        goal = fleet.goal[r]
+        assert isinstance(goal, StoreGoal)
+        now = self._events.now
+        fleet.set_state(h, RobotState.IN_BLOCK, now)
+        first = self.floor.cell_xy(goal.block, goal.shift[1])
+        t = self._kin.walk_end(now, fleet.xy[h], first) + work_s
+        fleet.xy[h] = first
+        fleet.node[h] = self.home_node[goal.block]
+        self._events.push(t, _STORED, r, 0)
 
     def on_stored(self, r: int, _unused: object) -> None:
         fleet = self._fleet
@@ -204,6 +232,8 @@ class Storage:
         fleet.goal[r] = None
         fleet.node[r] = self.home_node[b]
         self._digouts.free_robot(r)
+        if goal.helper >= 0:
+            self._digouts.free_robot(goal.helper)
         req = self._stations.pending_by_pod.get(pod)
         if req is not None and req.block != b:
             self.demand[req.block] -= 1

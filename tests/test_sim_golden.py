@@ -2,13 +2,14 @@
 
 Each case runs a small floor with the test-local greedy planner and compares
 every event processed (time, kind, arguments), the windows and the summary
-with ``data/sim_golden.json.gz``. The event logs were recorded before the
-simulator was split into sub-models; the robot state counts were
-re-recorded once since, when robots sent away from a logged-off station
-stopped counting as ``at_station`` (the event logs did not change). A
-refactoring must leave them equal; a deliberate model change rewrites the
-file (``python tests/test_sim_golden.py --write``) and says why in its
-commit.
+with ``data/sim_golden.json.gz``. The ``legacy_`` cases run with the model
+options ``unladen_in_lanes`` and ``shuffle_helpers`` off: their event logs
+were recorded before the simulator was split into sub-models and before
+those options existed (the robot state counts were re-recorded once, when
+robots sent away from a logged-off station stopped counting as
+``at_station``). The other cases run the default model. A refactoring must
+leave them all equal; a deliberate model change rewrites the file
+(``python tests/test_sim_golden.py --write``) and says why in its commit.
 """
 
 from __future__ import annotations
@@ -50,6 +51,10 @@ CASES = {
     "dense_shuffled_putaway": (DENSE, dict(robots=30, seed=2, rho=3.0), 2.0, {}, 3000.0),
     "congested_deadlock_backoff": (SMALL, dict(robots=60, seed=5, rho=6.0, deadlock_timeout_s=30.0), 0.0, {}, 2400.0),
 }
+# The same runs with the model options off: the model before unladen robots
+# used the lanes and shuffles took a helper (event logs recorded before).
+CASES.update({f"legacy_{name}": (doc, dict(fields, unladen_in_lanes=False, shuffle_helpers=False), *rest)
+              for name, (doc, fields, *rest) in list(CASES.items())})
 
 
 def run_case(name: str) -> dict:
