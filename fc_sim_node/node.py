@@ -64,6 +64,11 @@ PARAMS = (
     ParamSpec("login_time_s", -1.0, "When they log back on; < 0 never", -1.0, 1e8, read_only=True),
     ParamSpec("floor_view_period_s", 0.0, "Sim seconds between /floor_markers messages; 0 = off",
               0.0, 86_400.0, read_only=True),
+    ParamSpec("unladen_in_lanes", True, "Model: unladen robots drive between blocks through the lanes",
+              read_only=True),
+    ParamSpec("shuffle_helpers", True, "Model: a helper robot does a shuffled put-away's shifts", read_only=True),
+    ParamSpec("zipf_s", 0.5, "Model: skew of pod demand (Zipf exponent over pod popularity)", 0.0, 5.0,
+              read_only=True),
 )
 
 
@@ -114,7 +119,8 @@ class SimNode(Node):
         except FloorError as err:
             raise StartupError(str(err)) from err
         config = SimConfig(robots=p["robots"], seed=p["seed"], rho=p["rho"], window_s=p["window_s"],
-                           events=scenario_events(p))
+                           events=scenario_events(p), unladen_in_lanes=p["unladen_in_lanes"],
+                           shuffle_helpers=p["shuffle_helpers"], zipf_s=p["zipf_s"])
         self.sim = Simulation(floor, config, self._plan)
         self._p = p
         self.add_post_set_parameters_callback(self._on_params_set)
