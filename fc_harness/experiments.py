@@ -16,6 +16,12 @@ plots. ``--hours``, ``--seeds``, ``--robots`` and ``--jobs`` scale it; the
 defaults are the paper's protocol (8 h, 5 seeds), which takes hours here.
 Comparisons use throughput after warm-up, or over the last 2 h (RQ3), as the
 paper does; improvement is ``100 (ESC / fixed - 1)`` per seed, paired.
+
+Tuning ranges are each map's (its ``tuning:`` section, docs/esc.md "Tuning
+ranges"). Initial dig costs are normalised on the map's gamma range, as in
+the paper: the default is 0.4 of it (8 on the old global [0, 20]); the
+gamma table's levels 0.4-0.9 and the transfer grid's 0.2-0.8 likewise.
+``--sim KEY=VALUE`` (repeatable) sets any other ``SimConfig`` field in every run.
 """
 
 from __future__ import annotations
@@ -27,13 +33,42 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
+from functools import cache
 from pathlib import Path
 
 import numpy as np
 
 from esc_tuner_node.throughput import interval_throughput
-from fc_harness.inprocess import RunSpec, run
+from fc_harness.inprocess import RunSpec, parse_sim_overrides, run
 from fc_harness.summary import write_summary
+from fc_sim_node.floor import Floor, FloorError, load_floor
+
+
+@cache
+def _floor(map_name: str) -> Floor:
+    return load_floor(map_name)
+
+
+def gamma_range(map_name: str) -> tuple[float, float]:
+    """The gamma tuning range of ``map_name`` (its ``tuning:`` section, else the global default)."""
+    return RunSpec(map=map_name).tuning_ranges(_floor(map_name))["gamma"]
+
+
+def gamma_at(map_name: str, normalised: float) -> float:
+    """The raw dig cost at ``normalised`` in [0, 1] of the map's gamma range."""
+    lo, hi = gamma_range(map_name)
+    return lo + normalised * (hi - lo)
+
+
+def _saved_matches(saved: dict | None, spec: RunSpec) -> bool:
+    """A saved run is this spec's: same seed, SimConfig overrides, initial gamma and ranges."""
+    if saved is None:
+        return False
+    config, floor = saved.get("config", {}), _floor(spec.map)
+    want = spec.resolved(floor)
+    ranges = {n: list(r) for n, r in want.tuning_ranges(floor).items() if n in spec.tuned}
+    return (config.get("seed") == spec.seed and config.get("sim", {}) == spec.sim
+            and config.get("gamma0") == want.gamma0 and config.get("ranges") == ranges)
 
 
 def _run_one(args: tuple[str, RunSpec, Path]) -> tuple[str, dict, float]:
@@ -52,7 +87,7 @@ def run_all(specs: dict[str, RunSpec], out: Path, jobs: int) -> dict[str, dict]:
     for name, spec in specs.items():
         path = runs_dir / f"{name}.json"
         saved = json.loads(path.read_text()) if path.exists() else None
-        if saved is not None and saved.get("config", {}).get("seed") == spec.seed:
+        if saved is not None and _saved_matches(saved, spec):
             results[name] = saved
         else:
             todo.append((name, spec, path))
@@ -124,7 +159,7 @@ def exp_rq1_rq2(a: argparse.Namespace, out: Path, which: str) -> None:
     from esc_tuner_node import analysis
 
     spec = RunSpec(map=a.map or "MAP1", robots=a.robots[0] if a.robots else 300, hours=a.hours, seed=a.seed0,
-                   tuned=(a.param,), gamma0=a.gamma0, rho0=a.rho0)
+                   tuned=(a.param,), gamma0=a.gamma0, rho0=a.rho0, sim=a.sim)
     summary = run_all({f"{which}_esc_{a.param}": spec}, out, 1)[f"{which}_esc_{a.param}"]
     write_summary(summary, out / "summary.json")
     code = analysis.main([which, str(out), "--param", a.param, "--out", str(out / f"{which}.png")])
@@ -138,7 +173,7 @@ def exp_rq3(a: argparse.Namespace, out: Path) -> None:
     for n in robots:
         for rho0 in (1.0, 2.0, 3.0):
             for seed in range(a.seed0, a.seed0 + a.seeds):
-                base = RunSpec(map=a.map or "MAP1", robots=n, hours=a.hours, seed=seed, rho0=rho0, gamma0=8.0)
+                base = RunSpec(map=a.map or "MAP1", robots=n, hours=a.hours, seed=seed, rho0=rho0, sim=a.sim)
                 for policy in ("fixed", "esc"):
                     specs[f"rq3_r{n}_rho{rho0:g}_s{seed}_{policy}"] = replace(base, policy=policy)
     res = run_all(specs, out, a.jobs)
@@ -181,14 +216,14 @@ def exp_rq3(a: argparse.Namespace, out: Path) -> None:
 def exp_gamma(a: argparse.Namespace, out: Path) -> None:
     """MAP2 table: fixed vs ESC tuning gamma alone (rho held at 3, the paper's
     MAP2 operating point) as a function of the initial normalised dig cost."""
-    lo, hi = 0.0, 20.0
-    levels = (0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
+    map_name = a.map or "MAP2"
+    levels = (0.4, 0.5, 0.6, 0.7, 0.8, 0.9)  # normalised on the map's gamma range
     robots = a.robots[0] if a.robots else 1600
     specs = {}
     for g in levels:
         for seed in range(a.seed0, a.seed0 + a.seeds):
-            base = RunSpec(map=a.map or "MAP2", robots=robots, hours=a.hours, seed=seed, gamma0=lo + g * (hi - lo),
-                           rho0=3.0, tuned=("gamma",))
+            base = RunSpec(map=map_name, robots=robots, hours=a.hours, seed=seed, gamma0=gamma_at(map_name, g),
+                           rho0=3.0, tuned=("gamma",), sim=a.sim)
             for policy in ("fixed", "esc"):
                 specs[f"gamma_g{g:g}_s{seed}_{policy}"] = replace(base, policy=policy)
     res = run_all(specs, out, a.jobs)
@@ -201,31 +236,45 @@ def exp_gamma(a: argparse.Namespace, out: Path) -> None:
         rows.append([g, float(np.mean(f) / ref), float(np.mean(e) / ref),
                      float(np.mean([gain_pct(x, y) for x, y in zip(e, f)]))])
     table = md_table(["initial dig cost (normalised)", "fixed", "ESC", "improvement %"], rows)
-    _save(out, {"rows": rows, "reference_rate_per_hour": float(ref)}, table,
-          f"Dig-cost table: {a.map or 'MAP2'}, {robots} robots")
+    lo, hi = gamma_range(map_name)
+    table += f"\nDig cost = {lo:g} + level x {hi - lo:g} (the map's gamma range [{lo:g}, {hi:g}]).\n"
+    _save(out, {"rows": rows, "reference_rate_per_hour": float(ref), "gamma_range": [lo, hi]}, table,
+          f"Dig-cost table: {map_name}, {robots} robots")
 
 
 def exp_transfer(a: argparse.Namespace, out: Path) -> None:
-    """Fixed parameters tuned on MAP1/300 (best of a rho x gamma grid) vs ESC elsewhere."""
+    """Fixed parameters tuned on MAP1/300 (best of a rho x gamma grid) vs ESC elsewhere.
+
+    The grid's gammas are 0.2, 0.4, 0.6, 0.8 of MAP1's gamma range (4, 8, 12,
+    16 on the old [0, 20]). The best raw values are transferred; a gamma
+    outside a test map's range is clipped into it (said in the table)."""
     seeds = range(a.seed0, a.seed0 + a.seeds)
-    grid = [(rho, g) for rho in (1.0, 2.0, 3.0, 4.0) for g in (4.0, 8.0, 12.0, 16.0)]
-    train = {f"train_rho{r:g}_g{g:g}_s{s}": RunSpec(robots=300, hours=a.hours, seed=s, rho0=r, gamma0=g,
-                                                    policy="fixed")
+    grid = [(rho, g) for rho in (1.0, 2.0, 3.0, 4.0) for g in (0.2, 0.4, 0.6, 0.8)]
+    train = {f"train_rho{r:g}_gn{g:g}_s{s}": RunSpec(robots=300, hours=a.hours, seed=s, rho0=r,
+                                                     gamma0=gamma_at("MAP1", g), policy="fixed", sim=a.sim)
              for r, g in grid for s in seeds}
     res = run_all(train, out, a.jobs)
-    score = {(r, g): np.mean([rate(res[f"train_rho{r:g}_g{g:g}_s{s}"], 600.0) for s in seeds]) for r, g in grid}
-    best_rho, best_gamma = max(score, key=score.get)
+    score = {(r, g): np.mean([rate(res[f"train_rho{r:g}_gn{g:g}_s{s}"], 600.0) for s in seeds]) for r, g in grid}
+    best_rho, best_level = max(score, key=score.get)
+    best_gamma = gamma_at("MAP1", best_level)
     print(f"tuned on MAP1/300: rho={best_rho:g}, gamma={best_gamma:g}", flush=True)
     scenarios = {
         "Same map, diff. num. robots": [("MAP1", 200), ("MAP1", 400)],
         "Diff. map, same num. robots": [("MAP1_N1", 300)],
         "Diff. map, diff. num. robots": [("MAP1_N1", 200), ("MAP1_N1", 400)],
     }
-    test = {}
+    test, clipped = {}, []
     for cases in scenarios.values():
         for m, n in cases:
+            lo, hi = gamma_range(m)
+            gamma0 = min(hi, max(lo, best_gamma))
+            if gamma0 != best_gamma and m not in clipped:
+                clipped.append(m)
+                print(f"{m}: gamma {best_gamma:g} outside its range [{lo:g}, {hi:g}]: clipped to {gamma0:g}",
+                      flush=True)
             for s in seeds:
-                base = RunSpec(map=m, robots=n, hours=a.hours, seed=s + 100, rho0=best_rho, gamma0=best_gamma)
+                base = RunSpec(map=m, robots=n, hours=a.hours, seed=s + 100, rho0=best_rho, gamma0=gamma0,
+                               sim=a.sim)
                 for policy in ("fixed", "esc"):
                     test[f"test_{m}_r{n}_s{s + 100}_{policy}"] = replace(base, policy=policy)
     res = run_all(test, out, a.jobs)
@@ -239,8 +288,10 @@ def exp_transfer(a: argparse.Namespace, out: Path) -> None:
     m_, lo, hi = mean_ci(all_gains)
     rows.append(["All", m_, lo, hi, len(all_gains)])
     table = md_table(["transfer scenario", "mean gain %", "CI lo", "CI hi", "seeds"], rows)
-    table += f"\nFixed policy: rho={best_rho:g}, gamma={best_gamma:g} (best on MAP1/300). " \
-             f"Worst seed {min(all_gains):+.1f}%, best {max(all_gains):+.1f}%.\n"
+    table += f"\nFixed policy: rho={best_rho:g}, gamma={best_gamma:g} ({best_level:g} of MAP1's gamma range; " \
+             f"best on MAP1/300). Worst seed {min(all_gains):+.1f}%, best {max(all_gains):+.1f}%.\n"
+    if clipped:
+        table += f"gamma clipped into the range of {', '.join(clipped)}.\n"
     _save(out, {"rows": rows, "gains": all_gains, "fixed": [best_rho, best_gamma]}, table, "Transfer regret")
 
 
@@ -250,8 +301,8 @@ def exp_rq4(a: argparse.Namespace, out: Path) -> None:
     robots = a.robots[0] if a.robots else 1600
     specs = {}
     for seed in range(a.seed0, a.seed0 + a.seeds):
-        base = RunSpec(map=a.map or "MAP2", robots=robots, hours=a.hours, seed=seed, rho0=3.0, gamma0=8.0,
-                       events=rq4_events(0.5))
+        base = RunSpec(map=a.map or "MAP2", robots=robots, hours=a.hours, seed=seed, rho0=3.0,
+                       events=rq4_events(0.5), sim=a.sim)
         for policy in ("fixed", "esc"):
             specs[f"rq4_s{seed}_{policy}"] = replace(base, policy=policy)
     res = run_all(specs, out, a.jobs)
@@ -302,11 +353,18 @@ def main(argv=None) -> int:
     ap.add_argument("--map", default=None, help="override the experiment's map")
     ap.add_argument("--param", default="gamma", help="rq1/rq2: the dithered parameter")
     ap.add_argument("--rho0", type=float, default=2.0, help="rq1/rq2: initial rho")
-    ap.add_argument("--gamma0", type=float, default=8.0, help="rq1/rq2: initial gamma")
+    ap.add_argument("--gamma0", type=float, default=None,
+                    help="rq1/rq2: initial gamma, inside the map's range (default: 0.4 of the map's gamma range)")
     ap.add_argument("--jobs", type=int, default=2, help="runs at a time")
+    ap.add_argument("--sim", action="append", default=[], metavar="KEY=VALUE",
+                    help="SimConfig field for every run, JSON value (repeatable), e.g. --sim unladen_in_lanes=false")
     a = ap.parse_args(argv)
     if a.hours <= 0 or a.seeds < 1:
         ap.error("--hours must be > 0 and --seeds >= 1")
+    try:
+        a.sim = parse_sim_overrides(a.sim, _floor(a.map or "MAP1"))
+    except (FloorError, ValueError) as err:
+        ap.error(str(err))
     a.out.mkdir(parents=True, exist_ok=True)
     (a.out / "experiment.json").write_text(json.dumps({k: str(v) for k, v in vars(a).items()}, indent=1) + "\n")
     if a.experiment in ("rq1", "rq2"):

@@ -13,38 +13,145 @@ test holds it to that), only faster: used for sweeps and the experiments.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 from esc_tuner_node.esc import EscSettings, ExtremumSeeker, TunedParameter
 from esc_tuner_node.throughput import TIME_EPS_S, interval_throughput
-from esc_tuner_node.tuned import builtin_parameters
+from esc_tuner_node.tuned import builtin_parameters, builtin_ranges, default_initial
 from fc_digout.plan import CostWeights
 from fc_harness.summary import PARAM_FIELDS, clean, totals
-from fc_sim_node.floor import load_floor
+from fc_sim_node.floor import Floor, load_floor
 from fc_sim_node.simulation import SimConfig, Simulation, WindowReport
 from planner_node.search import plan_digout
+
+SIM_SET_BY_HARNESS = {"robots": "--robots", "seed": "--seed/--seeds", "rho": "--rho or the run's rho0",
+                      "events": "the experiment's scenario"}
+"""SimConfig fields the harness sets itself, and where they come from: ``--sim`` refuses them."""
+
+
+def sim_fields() -> dict[str, dataclasses.Field]:
+    """The SimConfig fields ``--sim`` may set (read at run time: the model grows options)."""
+    return {f.name: f for f in dataclasses.fields(SimConfig) if f.name not in SIM_SET_BY_HARNESS}
+
+
+def _kind(default: Any) -> tuple[tuple[type, ...], str] | None:
+    """Accepted JSON types and their name, from a field's default value."""
+    if isinstance(default, bool):
+        return (bool,), "true or false"
+    if isinstance(default, int):
+        return (int,), "an integer"
+    if isinstance(default, float):
+        return (int, float), "a number"
+    if isinstance(default, str):
+        return (str,), "a string"
+    return None
+
+
+def check_sim_overrides(sim: Mapping[str, Any], floor: Floor | None = None) -> dict[str, Any]:
+    """Validate SimConfig overrides ``{field: value}``; return them as a dict.
+
+    Raises ValueError naming the key: one of SIM_SET_BY_HARNESS, a key that is
+    no SimConfig field (listing the valid ones), a value of the wrong type
+    (judged by the field's default), or one ``SimConfig.validate`` refuses
+    (checked against ``floor`` when given).
+    """
+    fields = sim_fields()
+    for key, value in sim.items():
+        if key in SIM_SET_BY_HARNESS:
+            raise ValueError(f"--sim {key}: set by the harness itself ({SIM_SET_BY_HARNESS[key]}), not by --sim")
+        if key not in fields:
+            raise ValueError(f"--sim {key}: no such SimConfig field; valid keys: {', '.join(sorted(fields))}")
+        f = fields[key]
+        kind = _kind(f.default) if f.default is not dataclasses.MISSING else None
+        if kind is not None and (isinstance(value, bool) != (kind[0] == (bool,)) or not isinstance(value, kind[0])):
+            raise ValueError(f"--sim {key}: expects {kind[1]} (default {json.dumps(f.default)}), got {value!r}")
+    out: dict[str, Any] = {k: float(v) if isinstance(fields[k].default, float) and isinstance(v, int) else v
+                           for k, v in sim.items()}
+    if floor is not None:
+        try:
+            SimConfig(robots=1, **out).validate(floor)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"--sim {', '.join(f'{k}={v!r}' for k, v in out.items())}: {err}") from None
+    return out
+
+
+def parse_sim_overrides(pairs: Sequence[str], floor: Floor | None = None) -> dict[str, Any]:
+    """``--sim KEY=VALUE`` options to SimConfig overrides: values are JSON
+    (``true``, ``3``, ``0.5``, ``"name"``), or a plain string when not JSON.
+    Checked by :func:`check_sim_overrides`; raises ValueError naming the key."""
+    out: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ValueError(f"--sim takes KEY=VALUE, got {pair!r}")
+        try:
+            out[key] = json.loads(text)
+        except json.JSONDecodeError:
+            out[key] = text
+    return check_sim_overrides(out, floor)
+
+
+def sim_config(robots: int, seed: int, rho: float, sim: Mapping[str, Any] = {}, events: Sequence = ()) -> SimConfig:
+    """The SimConfig of a run: the harness's own fields plus ``sim`` overrides
+    (checked by :func:`check_sim_overrides`; SimConfig.validate runs when the
+    Simulation is built)."""
+    return SimConfig(robots=robots, seed=seed, rho=rho, events=list(events), **check_sim_overrides(sim))
 
 
 @dataclass
 class RunSpec:
-    """One run: floor, fleet, seed, initial parameters, policy and law settings."""
+    """One run: floor, fleet, seed, initial parameters, policy and law settings.
+
+    Tuning ranges come from ``ranges`` (``{name: [lower, upper]}``), else the
+    map's ``tuning:`` section, else the global defaults (esc_tuner_node.tuned).
+    ``gamma0`` None is the default initial dig cost, 0.4 of the gamma range
+    (the paper's normalised theta_0); a given ``gamma0`` or ``rho0`` must lie
+    inside the range of a tuned parameter (ValueError otherwise). ``sim``
+    overrides SimConfig fields other than robots, seed, rho and events.
+    """
 
     map: str = "MAP1"
     robots: int = 300
     hours: float = 8.0
     seed: int = 1
     rho0: float = 2.0
-    gamma0: float = 8.0
+    gamma0: float | None = None
     policy: str = "esc"  # or "fixed"
     tuned: tuple[str, ...] = ("gamma", "rho")
     esc: dict = field(default_factory=dict)  # EscSettings overrides
     events: list = field(default_factory=list)  # simulator scenario events
+    sim: dict = field(default_factory=dict)  # SimConfig overrides (--sim)
+    ranges: dict = field(default_factory=dict)  # tuning range overrides, {name: [lower, upper]}
 
-    def parameters(self) -> list[TunedParameter]:
-        return builtin_parameters(self.tuned, {"gamma": self.gamma0, "rho": self.rho0})
+    def tuning_ranges(self, floor: Floor | None = None) -> dict[str, tuple[float, float]]:
+        """[lower, upper] of each built-in parameter for this run (``floor``: the
+        map, loaded when not given)."""
+        floor = load_floor(self.map) if floor is None else floor
+        return builtin_ranges({**floor.tuning_ranges, **self.ranges})
+
+    def resolved(self, floor: Floor | None = None) -> RunSpec:
+        """This spec with ``gamma0`` filled in (None: 0.4 of the gamma range)."""
+        if self.gamma0 is not None:
+            return self
+        return dataclasses.replace(self, gamma0=default_initial("gamma", self.tuning_ranges(floor)))
+
+    def parameters(self, floor: Floor | None = None) -> list[TunedParameter]:
+        """The tuned parameters on this run's ranges; ValueError naming the map
+        when an initial value lies outside its range."""
+        floor = load_floor(self.map) if floor is None else floor
+        try:
+            return builtin_parameters(self.tuned, {"gamma": self.gamma0, "rho": self.rho0},
+                                      self.tuning_ranges(floor))
+        except ValueError as err:
+            where = "RunSpec.ranges" if self.ranges else \
+                f"the tuning: section of {floor.source}" if floor.tuning_ranges else "the global defaults"
+            raise ValueError(f"{self.map}: {err}, from {where}") from None
 
 
 def window_row(r: WindowReport) -> dict:
@@ -57,11 +164,13 @@ def window_row(r: WindowReport) -> dict:
 
 def run(spec: RunSpec, progress: Callable[[float, float], None] | None = None) -> dict:
     """Run ``spec`` to its end and return its summary (summary.json's shape, no bag)."""
+    floor = load_floor(spec.map)
+    spec = spec.resolved(floor)
+    assert spec.gamma0 is not None
     settings = EscSettings(**spec.esc)
-    seeker = ExtremumSeeker(spec.parameters(), settings)
+    seeker = ExtremumSeeker(spec.parameters(floor), settings)
     weights = {"alpha": 1.0, "beta": 1.0, "gamma": spec.gamma0}
-    sim = Simulation(load_floor(spec.map), SimConfig(robots=spec.robots, seed=spec.seed, rho=spec.rho0,
-                                                     events=list(spec.events)),
+    sim = Simulation(floor, sim_config(spec.robots, spec.seed, spec.rho0, spec.sim, spec.events),
                      lambda request: plan_digout(request, CostWeights(**weights)))
     active = spec.policy == "esc"
 

@@ -48,7 +48,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--hours", type=float, default=4.0, help="sim hours")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--rho", type=float, default=2.0, help="initial queue scale")
-    ap.add_argument("--gamma", type=float, default=8.0, help="initial dig cost")
+    ap.add_argument("--gamma", type=float, default=None,
+                    help="initial dig cost; default 0.4 of the map's gamma range (8 on the global [0, 20])")
     ap.add_argument("--tuned", default="gamma,rho", help="comma-separated parameters the tuner moves")
     ap.add_argument("--rtf", type=float, default=0.0,
                     help="real-time factor; 0 = as fast as possible, in lockstep with the tuner")
@@ -74,19 +75,50 @@ def _esc_overrides(pairs: list[str]) -> dict:
         name, sep, text = pair.partition("=")
         if not sep:
             raise SystemExit(f"fc-run: --esc takes NAME=VALUE, got {pair!r}")
-        out[name] = json.loads(text) if text not in ("true", "false") else text == "true"
+        value = json.loads(text) if text not in ("true", "false") else text == "true"
+        if name.endswith((".lower", ".upper", ".initial", ".omega")) and type(value) is int:
+            value = float(value)  # declared as doubles: an integer would be refused at start-up
+        out[name] = value
     return out
 
 
+def map_ranges(map_name: str) -> dict[str, tuple[float, float]]:
+    """The tuning ranges of the built-in parameters on ``map_name``: the map's
+    ``tuning:`` section where given, the global defaults otherwise (also when
+    the map does not load: the simulator then refuses it, naming the field)."""
+    from esc_tuner_node.tuned import builtin_ranges
+    from fc_sim_node.floor import FloorError, load_floor
+
+    try:
+        return builtin_ranges(load_floor(map_name).tuning_ranges)
+    except FloorError:
+        return builtin_ranges()
+
+
 def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
+    """The graph's nodes and the run's config. The tuner gets the map's tuning
+    ranges as ``<name>.lower``/``.upper`` (``--esc`` overrides them). Raises
+    ValueError when an initial value lies outside its tuned range."""
+    from esc_tuner_node.tuned import BUILTIN, builtin_parameters, default_initial
+
     tuned = [t for t in args.tuned.split(",") if t]
+    ranges = map_ranges(args.map)
+    gamma0 = default_initial("gamma", ranges) if args.gamma is None else args.gamma
     esc_params = {"active": args.policy == "esc", "tuned": tuned, "state_file": str(out / "esc_state.json"),
                   "use_sim_time": True}
-    initial = {"gamma": args.gamma, "rho": args.rho}
+    initial = {"gamma": gamma0, "rho": args.rho}
     for name in tuned:
+        if name in BUILTIN:
+            esc_params[f"{name}.lower"], esc_params[f"{name}.upper"] = ranges[name]
         if name in initial:
             esc_params[f"{name}.initial"] = float(initial[name])
     esc_params.update(_esc_overrides(args.esc))
+    builtin = [n for n in tuned if n in BUILTIN]
+    try:  # what the tuner will check at start-up, said before anything starts
+        builtin_parameters(builtin, {n: esc_params.get(f"{n}.initial") for n in builtin},
+                           {n: (esc_params[f"{n}.lower"], esc_params[f"{n}.upper"]) for n in builtin})
+    except ValueError as err:
+        raise ValueError(f"{args.map}: {err}") from None
     sim_params = {
         "map": args.map, "robots": args.robots, "seed": args.seed, "duration_s": args.hours * 3600.0,
         "rho": args.rho, "real_time_factor": args.rtf, "lockstep": args.rtf == 0.0,
@@ -98,12 +130,12 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
         NodeProcess("recorder", "fc_bag.recorder",
                     extra_args=("--out", str(out / "bag"), "--use-sim-time", "--topics",
                                 *(f"{name}:{t}" for name, t in TOPICS.items()))),
-        NodeProcess("planner_node", "planner_node.node", {"gamma": args.gamma}),
+        NodeProcess("planner_node", "planner_node.node", {"gamma": gamma0}),
         NodeProcess("fc_sim_node", "fc_sim_node.node", sim_params),
         NodeProcess("esc_tuner_node", "esc_tuner_node.node", esc_params),
     ]
     config = {"policy": args.policy, "map": args.map, "robots": args.robots, "hours": args.hours,
-              "seed": args.seed, "rho0": args.rho, "gamma0": args.gamma, "tuned": tuned, "rtf": args.rtf,
+              "seed": args.seed, "rho0": args.rho, "gamma0": gamma0, "tuned": tuned, "rtf": args.rtf,
               "logout_fraction": args.logout_fraction, "esc": esc_params, "sim": sim_params,
               "warmup_s": float(esc_params.get("warmup_s", 600.0))}
     return Graph(nodes, isolated_env(args.domain_id), out / "logs"), config
@@ -179,13 +211,17 @@ def run_graph(graph: Graph, total_s: float, timeout_s: float) -> float:
 def main(argv=None) -> int:
     args = parse_args(argv)
     out: Path = args.out
+    try:
+        graph, config = build_graph(args, out)
+    except ValueError as err:
+        print(f"fc-run: error: {err}", file=sys.stderr)
+        return 2
     if out.exists() and any(out.iterdir()):
         if not args.force:
             print(f"fc-run: {out} exists and is not empty (use --force to replace it)", file=sys.stderr)
             return 2
         shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
-    graph, config = build_graph(args, out)
     print(f"fc-run: {args.policy} policy on {args.map} with {args.robots} robots for {args.hours:g} sim h "
           f"(ROS_DOMAIN_ID={graph.env['ROS_DOMAIN_ID']}); logs in {out / 'logs'}", flush=True)
     t0 = time.monotonic()

@@ -1,14 +1,16 @@
 """Fixed-parameter sweeps of the simulator (in process, planner in process).
 
     python -m fc_harness.sweeps --map MAP1 --robots 300 --rho 0.5,1,2,3,4,6 \\
-        --gamma 8 --hours 2 --seeds 1,2 --out docs/sweeps/
+        --gamma 8 --hours 2 --seeds 1,2 --out docs/sweeps/ [--sim KEY=VALUE ...]
 
 Runs every (rho, gamma, seed) with the A* planner (expansion budget only, so
 runs are deterministic), drops the first ``--warmup-min`` minutes, and writes
 ``<out>/<map>_<robots>_<rho|gamma|rho_gamma>.json`` (one row per run plus
 means per setting) and PNG plots: ``<map>_<robots>_throughput_vs_rho.png``
 (a line per gamma) with several rhos, ``<map>_<robots>_vs_gamma.png``
-(throughput, digs and slides per retrieval) with several gammas.
+(throughput, digs and slides per retrieval) with several gammas. ``--sim
+KEY=VALUE`` (repeatable) sets any other ``SimConfig`` field for every run
+(JSON values: ``--sim unladen_in_lanes=false --sim window_s=30``).
 """
 
 from __future__ import annotations
@@ -24,16 +26,19 @@ from concurrent.futures import ProcessPoolExecutor
 
 from esc_tuner_node.throughput import interval_throughput
 from fc_digout.plan import CostWeights
-from fc_sim_node.floor import load_floor
-from fc_sim_node.simulation import SimConfig, Simulation
+from fc_harness.inprocess import parse_sim_overrides, sim_config
+from fc_sim_node.floor import FloorError, load_floor
+from fc_sim_node.simulation import Simulation
 
 
-def run_one(map_name: str, robots: int, rho: float, gamma: float, seed: int, hours: float, warmup_min: float) -> dict:
-    """One fixed-parameter run; measures over windows after the warm-up."""
+def run_one(map_name: str, robots: int, rho: float, gamma: float, seed: int, hours: float, warmup_min: float,
+            sim_overrides: dict | None = None) -> dict:
+    """One fixed-parameter run; measures over windows after the warm-up.
+    ``sim_overrides``: other SimConfig fields (``--sim``)."""
     from planner_node.search import plan_digout
 
     planner = functools.partial(plan_digout, weights=CostWeights(gamma=gamma))
-    sim = Simulation(load_floor(map_name), SimConfig(robots=robots, seed=seed, rho=rho), planner)
+    sim = Simulation(load_floor(map_name), sim_config(robots, seed, rho, sim_overrides or {}), planner)
     reports = [r for r in sim.run_until(hours * 3600.0) if r.t_start >= warmup_min * 60.0]
     done = sum(r.completed for r in reports)
 
@@ -44,6 +49,7 @@ def run_one(map_name: str, robots: int, rho: float, gamma: float, seed: int, hou
     s = sim.summary()
     return {
         "map": map_name, "robots": robots, "rho": rho, "gamma": gamma, "seed": seed, "hours": hours,
+        "sim": dict(sim_overrides or {}),
         "rate_per_hour": interval_throughput(map(dataclasses.asdict, reports)).rate_per_hour,
         "digs_per_retrieval": weighted("digs_per_retrieval"),
         "slides_per_retrieval": weighted("slides_per_retrieval"),
@@ -129,11 +135,18 @@ def main(argv=None) -> None:
     ap.add_argument("--warmup-min", type=float, default=10.0)
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--out", default="docs/sweeps/")
+    ap.add_argument("--sim", action="append", default=[], metavar="KEY=VALUE",
+                    help="SimConfig field for every run, JSON value (repeatable), e.g. --sim unladen_in_lanes=false")
     args = ap.parse_args(argv)
+    try:
+        sim_overrides = parse_sim_overrides(args.sim, load_floor(args.map))
+    except (FloorError, ValueError) as err:
+        ap.error(str(err))
     rhos = [float(x) for x in args.rho.split(",")]
     gammas = [float(x) for x in args.gamma.split(",")]
     seeds = [int(x) for x in args.seeds.split(",")] if "," in args.seeds else list(range(1, int(args.seeds) + 1))
-    grid = [(args.map, args.robots, r, g, s, args.hours, args.warmup_min) for r in rhos for g in gammas for s in seeds]
+    grid = [(args.map, args.robots, r, g, s, args.hours, args.warmup_min, sim_overrides)
+            for r in rhos for g in gammas for s in seeds]
     if args.jobs > 1:
         with ProcessPoolExecutor(args.jobs) as pool:
             rows = list(pool.map(run_one, *zip(*grid)))

@@ -27,11 +27,15 @@ import yaml
 MAPS_DIR = resources.files(__package__).joinpath("maps")
 """The shipped maps, ``<name>.yaml``: package data of fc_sim_node, found wherever it is installed."""
 
-_TOP_KEYS = {"name", "description", "cell_m", "floor", "blocks", "stations", "robots"}
+_TOP_KEYS = {"name", "description", "cell_m", "floor", "blocks", "stations", "robots", "tuning"}
 _FLOOR_KEYS = {"width_cells", "height_cells", "obstacles"}
 _BLOCK_KEYS = {"size_cells", "rows", "cols", "origin_cells", "lane_cells", "storage_density"}
 _STATION_KEYS = {"id", "position"}
 _STATIONS_KEYS = {"nominal_queue", "queue_cells", "pick_time_s", "pick_cv", "list"}
+TUNING_BOUNDS = {"gamma": (0.0, 20.0), "rho": (0.1, 10.0)}
+"""Parameters a map's ``tuning:`` section may give a range for, and the interval
+each range must lie in: the planner_node's gamma and the fc_sim_node's rho
+parameter ranges (the tuner sets values in the map's range on those nodes)."""
 
 # Directions of travel, for turn accounting: east, north, west, south.
 EAST, NORTH, WEST, SOUTH = 0, 1, 2, 3
@@ -87,6 +91,8 @@ class Floor:
     pick_cv: float
     default_robots: int
     stations: list[Station]
+    tuning_ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+    """The map's ``tuning:`` section: [lower, upper] per tuned parameter it names."""
     block_origin: list[tuple[int, int]] = field(default_factory=list)
     node_xy: list[tuple[int, int]] = field(default_factory=list)
     seg_src: list[int] = field(default_factory=list)
@@ -176,7 +182,8 @@ def load_floor(name_or_path: str) -> Floor:
     Raises FloorError naming the file, and the field on any problem: no such
     file, unknown keys, wrong types, blocks off the floor, density outside
     (0, 1], stations off the floor edge or unreachable through lanes, more
-    robots than free cells.
+    robots than free cells, a ``tuning:`` range that is empty or outside its
+    parameter's range (TUNING_BOUNDS).
     """
     shipped = not name_or_path.endswith((".yaml", ".yml"))
     if shipped:
@@ -283,7 +290,29 @@ def build_floor(doc: object, label: str = "<map>") -> Floor:
     if robots > floor.cells_without_pod():
         v.fail("robots", f"{robots} robots exceed the {floor.cells_without_pod()} cells without a pod")
     floor.default_robots = robots
+    floor.tuning_ranges = _tuning(v, doc.get("tuning"))
     return floor
+
+
+def _tuning(v: _Validator, raw: object) -> dict[str, tuple[float, float]]:
+    """The optional ``tuning:`` section: ``{name: [lower, upper]}`` for names in TUNING_BOUNDS."""
+    if raw is None:
+        return {}
+    raw = v.mapping(raw, "tuning", set(TUNING_BOUNDS))
+    ranges = {}
+    for name, pair in raw.items():
+        where = f"tuning.{name}"
+        if not (isinstance(pair, list) and len(pair) == 2):
+            v.fail(where, f"must be [lower, upper], got {pair!r}")
+        lo, hi = TUNING_BOUNDS[name]
+        lower, upper = (v.number(x, f"{where}[{i}]") for i, x in enumerate(pair))
+        for i, x in enumerate((lower, upper)):
+            if not lo <= x <= hi:
+                v.fail(f"{where}[{i}]", f"{x:g} outside [{lo:g}, {hi:g}], the range of the {name} parameter")
+        if not lower < upper:
+            v.fail(where, f"needs lower < upper, got [{lower:g}, {upper:g}]")
+        ranges[name] = (lower, upper)
+    return ranges
 
 
 class _Validator:

@@ -6,6 +6,10 @@ name: MAP2
 description: large floor, 1600 robots, 64 stations on two edges
 cell_m: 1.2
 robots: 1600
+# ESC tuning ranges (docs/esc.md "Tuning ranges"), from the planner's plans
+# on this floor's block states and the floor's queues, not from throughput:
+#   python -m fc_harness.tuning_ranges --map MAP2 --robots 1600 --rho 3,4 --every 10 --samples 500 --out docs/ranges/
+tuning: {gamma: [0.5, 5.5], rho: [0.5, 6.2]}
 floor: {width_cells: 226, height_cells: 144}
 blocks:
   size_cells: 5

@@ -1,0 +1,388 @@
+"""Tuning ranges of a map, from its planner and its floor (never from throughput).
+
+    python -m fc_harness.tuning_ranges --map MAP2 --robots 1600 --rho 3,4 --out docs/ranges/
+
+**gamma** (the planner's dig cost). The simulator runs in process at each
+operating point (``--rho``, the planner's gamma at ``--record-gamma``, the A*
+planner with its default budgets) and the planner callable is wrapped so that
+every ``--every``-th DigoutRequest the floor produces after ``--warmup-min``
+is kept, ``--samples`` of them per operating point (deterministic from the
+seed). Every kept request is then replanned over the gamma grid (``--grid``,
+alpha = beta = 1, default budgets) and per gamma the tool measures the share
+of plans with at least one DIG, and DIGs, SLIDEs and LIFTs per plan.
+
+Rule (docs/esc.md, "Tuning ranges"). With alpha = beta = 1 plan costs are
+integers plus gamma times the number of digs, so plans switch from digs to
+slides at *switch points*, mostly integer gammas, one unit apart. The
+switch points that each carry at least 5 % of the whole switch (of the dig
+share, or of digs per plan) span ``[b_first, b_last]``; the range adds the
+dither's half swing ``a W`` on either side,
+``[b_first - a W, b_last + a W]`` with ``W = (b_last - b_first) / (1 - 2 a)``
+(``a`` = 0.1, the ESC amplitude; the lower bound clipped at the grid's
+start). So from either bound, where the
+projection makes the dither one-sided, the swing reaches the outermost
+switch point, and inside the range the swing ``2 a W`` spans the unit gaps
+between switch points when ``b_last - b_first >= 4`` (the tool reports, per
+grid gamma, the share of plans whose digs differ between the two extremes
+of the dither). Outside the range plans hardly change with gamma, so a
+dither there would move nothing.
+
+**rho** (the queue factor: queue limit ``round(rho * nominal_queue)``),
+from the floor alone: ``lower = 2 / nominal_queue`` (a queue limit of 2, one
+pod at the pick and one on its way: below it every station idles during each
+trip), ``upper = robots / (stations * nominal_queue)`` with the map's fleet,
+rounded down to 0.1 (all stations' outstanding requests then equal the fleet:
+above it a larger limit only lengthens queues, as no robot is left to serve
+the extra requests).
+
+Writes ``<out>/<map>_ranges.json`` (curves, rule, ranges, the command) and
+``<out>/<map>_ranges.png`` (the curves against gamma, the range shaded), and
+prints the ``tuning:`` line for the map YAML.
+"""
+
+from __future__ import annotations
+
+import argparse
+import bisect
+import json
+import math
+import shlex
+import sys
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from fc_digout.plan import CostWeights, DigoutRequest, Plan, PlanStatus
+from fc_harness.inprocess import parse_sim_overrides, sim_config
+from fc_sim_node.floor import Floor, FloorError, load_floor
+from fc_sim_node.simulation import Simulation
+
+SIGNIFICANT = 0.05
+"""A switch point counts for the range when at least this part of the switch happens there."""
+RULE_CURVES = ("share_with_dig", "digs_per_plan")
+"""The curves whose switch points the rule takes (the union)."""
+DITHER_AMPLITUDE = 0.10
+"""The ESC dither amplitude, a fraction of the range (EscSettings.amplitude's default)."""
+RHO_STEP = 0.1
+"""rho's upper bound is rounded down to this."""
+
+Counts = tuple[int, int, int, int]
+"""One plan: (digs, slides, lifts, 1 if the budget stopped the search else 0)."""
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """Where requests are recorded: queue factor, the planner's gamma, seed."""
+
+    rho: float
+    gamma: float
+    seed: int
+
+
+class RecordingPlanner:
+    """The A* planner at ``gamma`` that keeps every ``every``-th request it is
+    asked after ``warmup_s`` sim seconds, up to ``samples`` of them."""
+
+    def __init__(self, gamma: float, warmup_s: float, every: int, samples: int):
+        from planner_node.search import plan_digout
+
+        self._plan = plan_digout
+        self.weights = CostWeights(alpha=1.0, beta=1.0, gamma=gamma)
+        self.warmup_s, self.every, self.samples = warmup_s, every, samples
+        self.sim: Simulation | None = None
+        self.calls = 0
+        self.requests: list[DigoutRequest] = []
+
+    def __call__(self, request: DigoutRequest) -> Plan:
+        if self.sim is not None and self.sim.now >= self.warmup_s and len(self.requests) < self.samples:
+            self.calls += 1
+            if self.calls % self.every == 0:
+                self.requests.append(request)
+        return self._plan(request, self.weights)
+
+    @property
+    def done(self) -> bool:
+        return len(self.requests) >= self.samples
+
+
+def record(floor: Floor, robots: int, point: OperatingPoint, *, warmup_s: float = 600.0, every: int = 5,
+           samples: int = 500, max_s: float = 8 * 3600.0, sim: dict | None = None) -> tuple[list[DigoutRequest], dict]:
+    """The DigoutRequests the floor produces at ``point``: every ``every``-th after
+    ``warmup_s``, until ``samples`` are kept or ``max_s`` sim seconds have passed.
+    Returns them and a record of the recording (sim time, requests seen)."""
+    planner = RecordingPlanner(point.gamma, warmup_s, every, samples)
+    simulation = Simulation(floor, sim_config(robots, point.seed, point.rho, sim or {}), planner)
+    planner.sim = simulation
+    t_s = 0.0
+    while not planner.done and t_s < max_s:
+        t_s = min(max_s, t_s + 60.0)
+        simulation.run_until(t_s)
+    info = {**asdict(point), "robots": robots, "sim_s": t_s, "requests_seen": planner.calls,
+            "requests_kept": len(planner.requests)}
+    return planner.requests, info
+
+
+def _replan_one(args: tuple[DigoutRequest, tuple[float, ...]]) -> list[Counts]:
+    from planner_node.search import plan_digout
+
+    request, grid = args
+    out = []
+    for gamma in grid:
+        plan = plan_digout(request, CostWeights(alpha=1.0, beta=1.0, gamma=gamma))
+        if plan.status not in (PlanStatus.OK, PlanStatus.BUDGET_EXHAUSTED):
+            raise RuntimeError(f"the planner answered {plan.status.name} ({plan.reason}) to a recorded request")
+        out.append((plan.n_dig, plan.n_slide, plan.n_lift, int(plan.status == PlanStatus.BUDGET_EXHAUSTED)))
+    return out
+
+
+def replan(requests: Sequence[DigoutRequest], grid: Sequence[float], jobs: int = 1) -> list[list[Counts]]:
+    """Per request, per grid gamma: the counts of its plan (A*, alpha = beta = 1,
+    default budgets). ``jobs`` processes when > 1; the result is the same."""
+    work = [(r, tuple(grid)) for r in requests]
+    if jobs > 1 and len(work) > 1:
+        with ProcessPoolExecutor(jobs) as pool:
+            return list(pool.map(_replan_one, work, chunksize=max(1, len(work) // (8 * jobs))))
+    return [_replan_one(w) for w in work]
+
+
+def curves(plans: Sequence[Sequence[Counts]], grid: Sequence[float]) -> dict[str, list[float]]:
+    """Per grid gamma: share of plans with a dig, digs/slides/lifts per plan,
+    share of plans the budget stopped."""
+    n = len(plans)
+    if n == 0:
+        raise ValueError("no requests to measure")
+    out: dict[str, list[float]] = {k: [] for k in ("share_with_dig", "digs_per_plan", "slides_per_plan",
+                                                   "lifts_per_plan", "budget_exhausted_share")}
+    for i in range(len(grid)):
+        col = [p[i] for p in plans]
+        out["share_with_dig"].append(sum(c[0] > 0 for c in col) / n)
+        out["digs_per_plan"].append(sum(c[0] for c in col) / n)
+        out["slides_per_plan"].append(sum(c[1] for c in col) / n)
+        out["lifts_per_plan"].append(sum(c[2] for c in col) / n)
+        out["budget_exhausted_share"].append(sum(c[3] for c in col) / n)
+    return out
+
+
+def switch_points(grid: Sequence[float], values: Sequence[float]) -> list[tuple[float, float]]:
+    """``(gamma, part)`` for every grid gamma after which the curve falls, ``part``
+    being the share of the whole switch (``values[0] - values[-1]``) that happens
+    there. The switch lies in ``(grid[i], grid[i + 1]]``; it is at ``grid[i]``
+    when that is the tie point (at a tie the planner keeps the dig plan), as for
+    the integer gammas where plans with integer slide and lift counts tie.
+    Raises ValueError when the curve does not fall over the grid."""
+    if len(grid) != len(values) or len(grid) < 2:
+        raise ValueError("need a curve of at least two grid points")
+    drop = values[0] - values[-1]
+    if not drop > 0:
+        raise ValueError(f"no switch on the grid: the curve goes from {values[0]:.4g} to {values[-1]:.4g}")
+    return [(float(grid[i]), (values[i] - values[i + 1]) / drop)
+            for i in range(len(grid) - 1) if values[i] > values[i + 1]]
+
+
+def _grid_step(grid: Sequence[float]) -> float:
+    return min(b - a for a, b in zip(grid, grid[1:]))
+
+
+def gamma_range(grid: Sequence[float], measured: dict[str, list[float]], amplitude: float = DITHER_AMPLITUDE,
+                significant: float = SIGNIFICANT) -> dict[str, Any]:
+    """The rule (module docstring): the significant switch points of the dig
+    share and of digs per plan, from the first ``b_first`` to the last
+    ``b_last``, plus the dither's half swing ``a W`` on either side:
+    ``[b_first - a W, b_last + a W]``, ``W = (b_last - b_first) / (1 - 2 a)``,
+    the lower bound clipped at the grid's start (then
+    ``upper = b_last + a (upper - lower)``). Returns the range and how it was found."""
+    step = _grid_step(grid)
+    points = {k: switch_points(grid, measured[k]) for k in RULE_CURVES}
+    chosen = sorted({g for pts in points.values() for g, part in pts if part >= significant})
+    if not chosen:
+        raise ValueError(f"no switch point carries {significant:.0%} of the switch")
+    b_first, b_last = chosen[0], chosen[-1]
+    width = max(b_last - b_first, step) / (1.0 - 2.0 * amplitude)
+    lower, upper = b_first - amplitude * width, b_last + amplitude * width
+    if lower < grid[0]:
+        lower = grid[0]
+        upper = (b_last - amplitude * lower) / (1.0 - amplitude)
+    upper = min(upper, grid[-1])
+    return {"lower": round(lower, 6), "upper": round(upper, 6), "switch_first": b_first, "switch_last": b_last,
+            "significant_switch_points": chosen, "switch_points": {k: [list(p) for p in v] for k, v in points.items()}}
+
+
+def dither_changes(plans: Sequence[Sequence[Counts]], grid: Sequence[float], lower: float, upper: float,
+                   amplitude: float = DITHER_AMPLITUDE) -> list[tuple[float, float]]:
+    """For the bounds and each grid gamma between them: the share of plans whose
+    number of digs differs between the two extremes of the ESC dither round
+    it (half swing ``amplitude * (upper - lower)``, clipped to the range as the
+    projection does). The plan at a gamma between grid points is the plan at
+    the next grid point up: exact when the switch points lie on the grid (at
+    a tie the planner keeps the dig plan, so a switch at ``b`` shows from just
+    above ``b``), within one grid step otherwise."""
+    half = amplitude * (upper - lower)
+
+    def at(gamma: float) -> int:  # the grid point whose plan holds at gamma
+        return min(bisect.bisect_left(grid, gamma - 1e-9), len(grid) - 1)
+
+    thetas = [lower, *(g for g in grid if lower + 1e-9 < g < upper - 1e-9), upper]
+    out = []
+    for theta in thetas:
+        lo, hi = at(max(lower, theta - half)), at(min(upper, theta + half))
+        out.append((float(theta), sum(p[lo][0] != p[hi][0] for p in plans) / len(plans)))
+    return out
+
+
+def rho_range(floor: Floor, robots: int | None = None) -> tuple[float, float]:
+    """rho's range from the floor (module docstring): queue limit 2 up to the
+    fleet (``robots``, default the map's) spread over all stations' queues."""
+    robots = floor.default_robots if robots is None else robots
+    lower = 2.0 / floor.nominal_queue
+    upper = math.floor(robots / (len(floor.stations) * floor.nominal_queue) / RHO_STEP + 1e-9) * RHO_STEP
+    upper = round(upper, 6)
+    if not upper > lower:
+        raise ValueError(f"{floor.source}: {robots} robots over {len(floor.stations)} stations give no rho "
+                         f"range above {lower:g} (upper {upper:g})")
+    return lower, upper
+
+
+def parse_grid(text: str) -> list[float]:
+    """``START:STOP:STEP`` (STOP included) or a comma-separated list, ascending."""
+    if ":" in text:
+        start, stop, step = (float(x) for x in text.split(":"))
+        if not (step > 0 and stop > start):
+            raise ValueError(f"grid {text!r}: need START < STOP and STEP > 0")
+        n = int(math.floor((stop - start) / step + 1e-9))
+        grid = [round(start + k * step, 9) for k in range(n + 1)]
+    else:
+        grid = [float(x) for x in text.split(",")]
+    if len(grid) < 2 or any(b <= a for a, b in zip(grid, grid[1:])) or grid[0] < 0:
+        raise ValueError(f"grid {text!r}: need at least two ascending gammas >= 0")
+    return grid
+
+
+def measure(floor: Floor, robots: int, points: Sequence[OperatingPoint], grid: Sequence[float], *,
+            warmup_s: float = 600.0, every: int = 5, samples: int = 500, max_s: float = 8 * 3600.0,
+            sim: dict | None = None, jobs: int = 1) -> dict[str, Any]:
+    """Record at every operating point, pool, replan over ``grid``, apply the rule.
+    Returns the JSON document the command writes."""
+    t0 = time.monotonic()
+    requests, recorded = [], []
+    for point in points:
+        kept, info = record(floor, robots, point, warmup_s=warmup_s, every=every, samples=samples, max_s=max_s,
+                            sim=sim)
+        requests += kept
+        recorded.append(info)
+    t_record = time.monotonic() - t0
+    plans = replan(requests, grid, jobs)
+    measured = curves(plans, grid)
+    rule = gamma_range(grid, measured)
+    lower, upper = rule["lower"], rule["upper"]
+    changes = dither_changes(plans, grid, lower, upper)
+    interior = [c for _, c in changes[1:-1]]
+    rho = rho_range(floor, robots)
+    return {
+        "map": floor.name, "source": floor.source, "robots": robots, "weights": {"alpha": 1.0, "beta": 1.0},
+        "warmup_s": warmup_s, "every": every, "samples_per_point": samples, "sim": sim or {},
+        "points": recorded, "requests": len(requests), "grid": list(grid), "curves": measured,
+        "rule": {"significant": SIGNIFICANT, "amplitude": DITHER_AMPLITUDE, "curves": list(RULE_CURVES), **rule},
+        "dither": {"amplitude": DITHER_AMPLITUDE, "half_swing": DITHER_AMPLITUDE * (upper - lower),
+                   "changed_share": changes, "min_changed_share_inside": min(interior) if interior else 0.0},
+        "rho_rule": {"nominal_queue": floor.nominal_queue, "stations": len(floor.stations), "robots": robots,
+                     "queue_limits": [round(rho[0] * floor.nominal_queue), round(rho[1] * floor.nominal_queue)],
+                     "queue_limit_steps_per_dither_swing":
+                         2 * DITHER_AMPLITUDE * (rho[1] - rho[0]) * floor.nominal_queue},
+        "tuning": {"gamma": [lower, upper], "rho": list(rho)},
+        "wall_s": {"record": t_record, "total": time.monotonic() - t0},
+    }
+
+
+def plot(doc: dict[str, Any], path: Path) -> None:
+    """The curves against gamma, the chosen range shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    grid, c = doc["grid"], doc["curves"]
+    lower, upper = doc["tuning"]["gamma"]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    a1.plot(grid, [100 * v for v in c["share_with_dig"]], "o-", ms=3, label="plans with a dig")
+    a1.plot(grid, [100 * v for v in c["budget_exhausted_share"]], ":", color="0.5", label="budget-stopped plans")
+    a1.set_ylabel("% of plans")
+    a2.plot(grid, c["digs_per_plan"], "o-", ms=3, label="digs / plan")
+    a2.plot(grid, c["slides_per_plan"], "s-", ms=3, label="slides / plan")
+    a2.plot(grid, c["lifts_per_plan"], "^-", ms=3, label="lifts / plan")
+    a2.set_ylabel("actions per plan")
+    points = ", ".join(f"rho {p['rho']:g}" for p in doc["points"])
+    for ax in (a1, a2):
+        ax.axvspan(lower, upper, color="tab:green", alpha=0.15, label=f"range [{lower:g}, {upper:g}]")
+        for i, b in enumerate(doc["rule"]["significant_switch_points"]):
+            ax.axvline(b, color="tab:green", linewidth=0.8, linestyle="--",
+                       label="switch points >= 5 % of the switch" if i == 0 else None)
+        ax.set_xlabel("gamma (dig cost; alpha = beta = 1)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    a1.set_title(f"{doc['map']}, {doc['robots']} robots, {points}: {doc['requests']} requests", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m fc_harness.tuning_ranges", description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument("--map", default="MAP1", help="MAP1, MAP2, MAP1_N1 or a map YAML path")
+    ap.add_argument("--robots", type=int, default=None, help="fleet (default: the map's)")
+    ap.add_argument("--rho", default="2", help="operating points' rho, comma-separated (pooled)")
+    ap.add_argument("--record-gamma", type=float, default=2.0, help="the planner's gamma while recording")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--warmup-min", type=float, default=10.0, help="sim minutes before recording starts")
+    ap.add_argument("--every", type=int, default=5, help="keep every k-th request")
+    ap.add_argument("--samples", type=int, default=500, help="requests kept per operating point")
+    ap.add_argument("--max-hours", type=float, default=8.0, help="sim hours at most per operating point")
+    ap.add_argument("--grid", default="0:20:0.25", help="gammas: START:STOP:STEP or a list")
+    ap.add_argument("--sim", action="append", default=[], metavar="KEY=VALUE",
+                    help="SimConfig field for the recording runs (repeatable), e.g. --sim window_s=30")
+    ap.add_argument("--jobs", type=int, default=1, help="processes replanning")
+    ap.add_argument("--out", type=Path, default=Path("docs/ranges"))
+    a = ap.parse_args(argv)
+    try:
+        floor = load_floor(a.map)
+        sim = parse_sim_overrides(a.sim, floor)
+        grid = parse_grid(a.grid)
+        rhos = [float(x) for x in a.rho.split(",")]
+        if a.every < 1 or a.samples < 1 or a.max_hours <= 0 or a.warmup_min < 0:
+            raise ValueError("--every and --samples must be >= 1, --max-hours > 0, --warmup-min >= 0")
+    except (FloorError, ValueError) as err:
+        ap.error(str(err))
+    robots = floor.default_robots if a.robots is None else a.robots
+    points = [OperatingPoint(rho=r, gamma=a.record_gamma, seed=a.seed) for r in rhos]
+    try:
+        doc = measure(floor, robots, points, grid, warmup_s=a.warmup_min * 60.0, every=a.every, samples=a.samples,
+                      max_s=a.max_hours * 3600.0, sim=sim, jobs=a.jobs)
+    except ValueError as err:
+        print(f"tuning_ranges: error: {err}", file=sys.stderr)
+        return 1
+    doc["command"] = "python -m fc_harness.tuning_ranges " + shlex.join(argv if argv is not None else sys.argv[1:])
+    a.out.mkdir(parents=True, exist_ok=True)
+    stem = Path(a.map).stem if a.map.endswith((".yaml", ".yml")) else a.map
+    json_path, png_path = a.out / f"{stem}_ranges.json", a.out / f"{stem}_ranges.png"
+    json_path.write_text(json.dumps(doc, indent=1) + "\n")
+    plot(doc, png_path)
+    for p in doc["points"]:
+        if p["requests_kept"] < a.samples:
+            print(f"warning: rho {p['rho']:g}: only {p['requests_kept']} requests in {p['sim_s'] / 3600:g} sim h",
+                  file=sys.stderr)
+    t = doc["tuning"]
+    print(f"{doc['map']}: {doc['requests']} requests; share with a dig {100 * doc['curves']['share_with_dig'][0]:.1f}% "
+          f"at gamma {grid[0]:g}, {100 * doc['curves']['share_with_dig'][-1]:.1f}% at {grid[-1]:g}; "
+          f"inside the range the dither changes the digs of >= {100 * doc['dither']['min_changed_share_inside']:.1f}% "
+          f"of plans; "
+          f"{doc['wall_s']['total']:.0f} s")
+    print(f"tuning: {{gamma: [{t['gamma'][0]:g}, {t['gamma'][1]:g}], rho: [{t['rho'][0]:g}, {t['rho'][1]:g}]}}")
+    print("wrote", json_path, png_path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
