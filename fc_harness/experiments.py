@@ -6,6 +6,7 @@
     python -m fc_harness.experiments gamma    --out runs/gamma      # MAP2 table vs initial dig cost
     python -m fc_harness.experiments transfer --out runs/transfer   # transfer regret
     python -m fc_harness.experiments rq4      --out runs/rq4        # 50% station logout
+    python -m fc_harness.experiments optimum  --out runs/optimum    # fixed-gamma curves: is there an optimum?
 
 Each run is the in-process mode (:mod:`fc_harness.inprocess`: the same cores
 as the graph, in lockstep, results identical to ``fc-run``). Every run's
@@ -214,32 +215,119 @@ def exp_rq3(a: argparse.Namespace, out: Path) -> None:
 
 
 def exp_gamma(a: argparse.Namespace, out: Path) -> None:
-    """MAP2 table: fixed vs ESC tuning gamma alone (rho held at 3, the paper's
-    MAP2 operating point) as a function of the initial normalised dig cost."""
+    """The paper's Table I: MAP2, fixed vs ESC with both parameters adapted
+    (rho0 = 3, the paper's MAP2 operating point), as a function of the
+    initial normalised dig cost; gains over the last 2 h (the paper's RQ3
+    measure) and over the run after warm-up, paired by seed, with 95 %
+    intervals. Throughput is normalised by the fixed policy at the first level."""
     map_name = a.map or "MAP2"
     levels = (0.4, 0.5, 0.6, 0.7, 0.8, 0.9)  # normalised on the map's gamma range
     robots = a.robots[0] if a.robots else 1600
+    seeds = range(a.seed0, a.seed0 + a.seeds)
     specs = {}
     for g in levels:
-        for seed in range(a.seed0, a.seed0 + a.seeds):
+        for seed in seeds:
             base = RunSpec(map=map_name, robots=robots, hours=a.hours, seed=seed, gamma0=gamma_at(map_name, g),
-                           rho0=3.0, tuned=("gamma",), sim=a.sim)
+                           rho0=3.0, tuned=("gamma", "rho"), sim=a.sim)
             for policy in ("fixed", "esc"):
-                specs[f"gamma_g{g:g}_s{seed}_{policy}"] = replace(base, policy=policy)
+                specs[f"table1_g{g:g}_s{seed}_{policy}"] = replace(base, policy=policy)
     res = run_all(specs, out, a.jobs)
-    warm = 600.0
-    ref = np.mean([rate(res[f"gamma_g{levels[0]:g}_s{s}_fixed"], warm) for s in range(a.seed0, a.seed0 + a.seeds)])
-    rows = []
+    last2h, warm = max(600.0, a.hours * 3600.0 - 7200.0), 600.0
+    ref = np.mean([rate(res[f"table1_g{levels[0]:g}_s{s}_fixed"], last2h) for s in seeds])
+    rows, data = [], []
     for g in levels:
-        f = [rate(res[f"gamma_g{g:g}_s{s}_fixed"], warm) for s in range(a.seed0, a.seed0 + a.seeds)]
-        e = [rate(res[f"gamma_g{g:g}_s{s}_esc"], warm) for s in range(a.seed0, a.seed0 + a.seeds)]
-        rows.append([g, float(np.mean(f) / ref), float(np.mean(e) / ref),
-                     float(np.mean([gain_pct(x, y) for x, y in zip(e, f)]))])
-    table = md_table(["initial dig cost (normalised)", "fixed", "ESC", "improvement %"], rows)
+        def pair(t_from: float, g=g) -> tuple[list[float], list[float]]:
+            return ([rate(res[f"table1_g{g:g}_s{s}_fixed"], t_from) for s in seeds],
+                    [rate(res[f"table1_g{g:g}_s{s}_esc"], t_from) for s in seeds])
+        f2, e2 = pair(last2h)
+        fw, ew = pair(warm)
+        g2 = mean_ci([gain_pct(x, y) for x, y in zip(e2, f2)])
+        gw = mean_ci([gain_pct(x, y) for x, y in zip(ew, fw)])
+        gam = [applied_mean(res[f"table1_g{g:g}_s{s}_esc"], "gamma", last2h) for s in seeds]
+        rho = [applied_mean(res[f"table1_g{g:g}_s{s}_esc"], "rho", last2h) for s in seeds]
+        rows.append([g, gamma_at(map_name, g), float(np.mean(f2) / ref), float(np.mean(e2) / ref), *g2, *gw,
+                     float(np.mean(gam)), float(np.mean(rho))])
+        data.append({"level": g, "gamma0": gamma_at(map_name, g), "fixed_last2h": f2, "esc_last2h": e2,
+                     "fixed_after_warmup": fw, "esc_after_warmup": ew, "gain_last2h": g2, "gain_after_warmup": gw,
+                     "esc_gamma_last2h": gam, "esc_rho_last2h": rho})
+    table = md_table(["initial dig cost (normalised)", "gamma0", "fixed (last 2 h)", "ESC (last 2 h)",
+                      "gain % last 2 h", "CI lo", "CI hi", "gain % after warm-up", "CI lo", "CI hi",
+                      "ESC gamma (last 2 h)", "ESC rho (last 2 h)"], rows)
     lo, hi = gamma_range(map_name)
-    table += f"\nDig cost = {lo:g} + level x {hi - lo:g} (the map's gamma range [{lo:g}, {hi:g}]).\n"
-    _save(out, {"rows": rows, "reference_rate_per_hour": float(ref), "gamma_range": [lo, hi]}, table,
+    table += (f"\nDig cost = {lo:g} + level x {hi - lo:g} (the map's gamma range [{lo:g}, {hi:g}]); both "
+              f"parameters adapted; {len(seeds)} paired seeds; normalised by the fixed policy at "
+              f"{levels[0]:g} ({ref:.0f}/h over the last 2 h).\n")
+    _save(out, {"rows": data, "reference_rate_per_hour": float(ref), "gamma_range": [lo, hi]}, table,
           f"Dig-cost table: {map_name}, {robots} robots")
+
+
+def exp_optimum(a: argparse.Namespace, out: Path) -> None:
+    """Is there something to tune on-line? Fixed-gamma throughput across the
+    map's gamma range on MAP2 at several rho, fleet sizes and after a 50 %
+    logout: where the best gamma is, whether it is inside the range (better
+    than both ends, paired seeds, 95 %), whether it moves with conditions."""
+    from fc_sim_node.simulation import ScenarioEvent
+
+    map_name = a.map or "MAP2"
+    lo, hi = gamma_range(map_name)
+    # 7 points across the tuning range, and two beyond it (the planner's
+    # plans still change up to about 2x its upper end, docs/ranges/).
+    levels = [lo + k * (hi - lo) / 6 for k in range(7)] + [1.5 * hi, 2.0 * hi]
+    n0 = a.robots[0] if a.robots else 1600
+    logout_s = 2700.0
+    conditions: dict[str, dict] = {
+        "rho 2": dict(rho0=2.0), "rho 3": dict(rho0=3.0), "rho 4": dict(rho0=4.0),
+        f"{round(n0 * 0.75)} robots, rho 3": dict(rho0=3.0, robots=round(n0 * 0.75)),
+        f"{round(n0 * 1.25)} robots, rho 3": dict(rho0=3.0, robots=round(n0 * 1.25)),
+        "after a 50 % logout, rho 3": dict(rho0=3.0, events=[ScenarioEvent("logout", 0.5, logout_s)]),
+    }
+    seeds = range(a.seed0, a.seed0 + a.seeds)
+    specs = {}
+    for c, over in enumerate(conditions.values()):
+        for g in levels:
+            for s in seeds:
+                # fixed policy; gamma is not tuned, so levels beyond its range are allowed
+                spec = RunSpec(map=map_name, robots=n0, hours=a.hours, seed=s, gamma0=g, policy="fixed",
+                               tuned=("rho",), sim=a.sim)
+                specs[f"opt_c{c}_g{g:g}_s{s}"] = replace(spec, **over)
+    res = run_all(specs, out, a.jobs)
+    rows, data = [], []
+    for c, label in enumerate(conditions):
+        t_from = logout_s + 1800.0 if "logout" in label else 600.0
+        per = {g: [rate(res[f"opt_c{c}_g{g:g}_s{s}"], t_from) for s in seeds] for g in levels}
+        means = {g: float(np.mean(v)) for g, v in per.items()}
+        best = max(levels, key=lambda g: means[g])
+        ends = [mean_ci([gain_pct(b, e) for b, e in zip(per[best], per[end])]) for end in (levels[0], levels[-1])]
+        interior = best not in (levels[0], levels[-1]) and all(ci_lo > 0 for _, ci_lo, _ in ends)
+        in_range = max((g for g in levels if g <= hi), key=lambda g: means[g])
+        rows.append([label, best, means[best], ends[0][0], ends[1][0], "yes" if interior else "no", in_range,
+                     gain_pct(means[in_range], means[hi])])
+        data.append({"condition": label, "gammas": levels, "rates": {f"{g:g}": v for g, v in per.items()},
+                     "best_gamma": best, "gain_over_low_end_pct": ends[0], "gain_over_high_end_pct": ends[1],
+                     "interior": interior, "best_in_range": in_range})
+    table = md_table(["condition", "best gamma", "throughput /h", f"best vs gamma {levels[0]:g} %",
+                      f"best vs gamma {levels[-1]:g} %", "interior optimum (95 %)", "best in range",
+                      f"best in range vs its top {hi:g} %"], rows)
+    table += (f"\nFixed gamma at 7 points of {map_name}'s range [{lo:g}, {hi:g}] and at {levels[-2]:g}, "
+              f"{levels[-1]:g}; {a.hours:g} h, {len(seeds)} seeds; throughput after warm-up (after the logout "
+              f"+ 30 min for the logout case). Interior: the best gamma beats both ends, paired seeds, 95 %.\n")
+    _save(out, {"rows": data, "gamma_range": [lo, hi]}, table, f"Fixed-gamma throughput on {map_name}")
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for d in data:
+        vals = [d["rates"][f"{g:g}"] for g in levels]
+        m = np.array([np.mean(v) for v in vals])
+        e = np.array([np.std(v, ddof=1) / math.sqrt(len(v)) if len(v) > 1 else 0.0 for v in vals])
+        ax.errorbar(levels, 100.0 * (m / m[0] - 1.0), yerr=100.0 * e / m[0], marker="o", capsize=3,
+                    label=d["condition"])
+    ax.axhline(0, color="0.5", linewidth=0.8)
+    ax.axvspan(lo, hi, color="tab:green", alpha=0.08, label="tuning range")
+    ax.set(xlabel="gamma (dig cost, fixed)", ylabel=f"throughput vs gamma {levels[0]:g} (%)",
+           title=f"{map_name}: throughput across the gamma range (mean ± s.e., {len(seeds)} seeds)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "optimum.png", dpi=110)
 
 
 def exp_transfer(a: argparse.Namespace, out: Path) -> None:
@@ -344,7 +432,7 @@ def exp_rq4(a: argparse.Namespace, out: Path) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="fc-experiments", description=__doc__.split("\n\n")[0])
-    ap.add_argument("experiment", choices=("rq1", "rq2", "rq3", "gamma", "transfer", "rq4"))
+    ap.add_argument("experiment", choices=("rq1", "rq2", "rq3", "gamma", "transfer", "rq4", "optimum"))
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--hours", type=float, default=8.0)
     ap.add_argument("--seeds", type=int, default=5)
@@ -370,7 +458,8 @@ def main(argv=None) -> int:
     if a.experiment in ("rq1", "rq2"):
         exp_rq1_rq2(a, a.out, a.experiment)
     else:
-        {"rq3": exp_rq3, "gamma": exp_gamma, "transfer": exp_transfer, "rq4": exp_rq4}[a.experiment](a, a.out)
+        {"rq3": exp_rq3, "gamma": exp_gamma, "transfer": exp_transfer, "rq4": exp_rq4,
+         "optimum": exp_optimum}[a.experiment](a, a.out)
     return 0
 
 

@@ -157,3 +157,42 @@ def test_a_saved_run_is_reused_only_for_the_same_settings(tmp_path):
     assert not experiments._saved_matches({"config": {**config, "ranges": old}}, spec)
     assert not experiments._saved_matches({"config": config}, dataclasses.replace(spec, sim={"window_s": 30.0}))
     assert not experiments._saved_matches(None, spec)
+
+
+def test_table_one_adapts_both_parameters_from_rho_3(tmp_path, captured):
+    with pytest.raises(_Stop):
+        experiments.main(["gamma", "--out", str(tmp_path), "--seeds", "2"])
+    assert len(captured) == 6 * 2 * 2
+    assert {s.tuned for s in captured.values()} == {("gamma", "rho")}
+    assert {s.rho0 for s in captured.values()} == {3.0} and {s.hours for s in captured.values()} == {8.0}
+
+
+def _fake_summary(rate_per_hour: float, hours: float) -> dict:
+    windows = [{"t_start": 60.0 * k, "t_end": 60.0 * (k + 1), "completed": rate_per_hour / 60.0}
+               for k in range(round(hours * 60))]
+    return {"windows": windows, "esc_updates": []}
+
+
+@pytest.mark.parametrize("shape, interior", [("peak", True), ("rising", False)])
+def test_the_optimum_study_finds_an_interior_optimum_only_where_there_is_one(tmp_path, monkeypatch, shape,
+                                                                              interior):
+    lo, hi = load_floor("MAP2").tuning_ranges["gamma"]
+    seen: dict[str, RunSpec] = {}
+
+    def curve(g: float, seed: int) -> float:
+        x = (g - lo) / (2 * hi - lo)
+        base = 10_000.0 * (1.0 + 0.2 * x * (1 - x)) if shape == "peak" else 10_000.0 * (1.0 + 0.1 * x)
+        return base + 3.0 * seed  # a seed offset: paired comparisons cancel it
+
+    def fake_run_all(specs, out, jobs):
+        seen.update(specs)
+        return {name: _fake_summary(curve(s.gamma0, s.seed), s.hours) for name, s in specs.items()}
+
+    monkeypatch.setattr(experiments, "run_all", fake_run_all)
+    experiments.main(["optimum", "--out", str(tmp_path), "--seeds", "2", "--hours", "1.5"])
+    assert {s.policy for s in seen.values()} == {"fixed"}
+    assert max(s.gamma0 for s in seen.values()) == pytest.approx(2 * hi)   # beyond the tuning range too
+    rows = json.loads((tmp_path / "results.json").read_text())["rows"]
+    assert len(rows) == 6
+    assert [r["interior"] for r in rows] == [interior] * 6
+    assert (tmp_path / "optimum.png").exists()
