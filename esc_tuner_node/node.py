@@ -67,17 +67,22 @@ PARAMS = (
 )
 
 
-def tuned_specs(name: str, n_tuned: int) -> tuple[ParamSpec, ...]:
+def tuned_specs(name: str, n_tuned: int, bounds: tuple[float, float] | None = None) -> tuple[ParamSpec, ...]:
     """Per-parameter settings, defaulting to the built-in ones for gamma and rho
-    (another name must be given its node and range)."""
+    (another name must be given its node and range). ``bounds``: the
+    ``lower``/``upper`` in use, on which a built-in's default theta_0 is
+    placed (gamma: 0.4 of the range), so a range set at start-up without an
+    ``initial`` starts inside it."""
     b = BUILTIN.get(name, Builtin(node="", lower=0.0, upper=1.0, initial=0.0, omega=0.0))
-    node, lower, upper, initial, integer = b.node, b.lower, b.upper, b.initial, b.integer
+    node, lower, upper, integer = b.node, b.lower, b.upper, b.integer
+    initial = b.initial_in(*(bounds or (lower, upper)))
+    where = "" if b.initial_normalised is None else f" (default: {b.initial_normalised:g} of [lower, upper])"
     omega = omega_for(name, n_tuned)
     return (
         ParamSpec(f"{name}.node", node, f"Node that owns {name}", read_only=True),
         ParamSpec(f"{name}.lower", lower, f"Lower bound of {name}", read_only=True),
         ParamSpec(f"{name}.upper", upper, f"Upper bound of {name}", read_only=True),
-        ParamSpec(f"{name}.initial", initial, f"theta_0 of {name}, raw units", read_only=True),
+        ParamSpec(f"{name}.initial", initial, f"theta_0 of {name}, raw units{where}", read_only=True),
         ParamSpec(f"{name}.omega", omega, f"Dither frequency of {name} (rad/s)", 1e-7, 10.0, read_only=True),
         ParamSpec(f"{name}.integer", integer, f"Apply {name} rounded to an integer", read_only=True),
     )
@@ -97,8 +102,15 @@ class EscTunerNode(Node):
         super().__init__("esc_tuner_node", **kwargs)
         declare(self, PARAMS)
         p = values(self, PARAMS)
-        specs = [s for name in p["tuned"] for s in tuned_specs(name, len(p["tuned"]))]
-        declare(self, specs)
+        specs = []
+        for name in p["tuned"]:
+            bounds = [s for s in tuned_specs(name, len(p["tuned"])) if s.name.endswith((".lower", ".upper"))]
+            declare(self, bounds)
+            got = values(self, bounds)
+            rest = [s for s in tuned_specs(name, len(p["tuned"]), (got[f"{name}.lower"], got[f"{name}.upper"]))
+                    if s not in bounds]
+            declare(self, rest)
+            specs += bounds + rest
         self._p = p
         self._seeker = self._load_or_create(p, values(self, specs))
         self._dt_s = p["dt_s"]

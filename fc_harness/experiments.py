@@ -33,7 +33,7 @@ import math
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import replace
+from dataclasses import asdict, replace
 from functools import cache
 from pathlib import Path
 
@@ -62,14 +62,16 @@ def gamma_at(map_name: str, normalised: float) -> float:
 
 
 def _saved_matches(saved: dict | None, spec: RunSpec) -> bool:
-    """A saved run is this spec's: same seed, SimConfig overrides, initial gamma and ranges."""
+    """A saved run is this spec's: every RunSpec field equal (initial gamma
+    resolved), and the same tuning ranges."""
     if saved is None:
         return False
     config, floor = saved.get("config", {}), _floor(spec.map)
     want = spec.resolved(floor)
+    fields = json.loads(json.dumps(asdict(want), default=str))
+    fields.pop("ranges")  # the saved config holds the ranges in use, compared below
     ranges = {n: list(r) for n, r in want.tuning_ranges(floor).items() if n in spec.tuned}
-    return (config.get("seed") == spec.seed and config.get("sim", {}) == spec.sim
-            and config.get("gamma0") == want.gamma0 and config.get("ranges") == ranges)
+    return all(config.get(k) == v for k, v in fields.items()) and config.get("ranges") == ranges
 
 
 def _run_one(args: tuple[str, RunSpec, Path]) -> tuple[str, dict, float]:
@@ -263,16 +265,18 @@ def exp_gamma(a: argparse.Namespace, out: Path) -> None:
 
 def exp_optimum(a: argparse.Namespace, out: Path) -> None:
     """Is there something to tune on-line? Fixed-gamma throughput across the
-    map's gamma range on MAP2 at several rho, fleet sizes and after a 50 %
-    logout: where the best gamma is, whether it is inside the range (better
-    than both ends, paired seeds, 95 %), whether it moves with conditions."""
+    map's gamma range and beyond it on MAP2 at several rho, fleet sizes and
+    after a 50 % logout: where the best gamma is, whether it is interior
+    (better than both ends of the sweep, paired seeds, 95 %), the best gamma
+    inside the tuning range, and whether they move with conditions."""
     from fc_sim_node.simulation import ScenarioEvent
 
     map_name = a.map or "MAP2"
     lo, hi = gamma_range(map_name)
     # 7 points across the tuning range, and two beyond it (the planner's
     # plans still change up to about 2x its upper end, docs/ranges/).
-    levels = [lo + k * (hi - lo) / 6 for k in range(7)] + [1.5 * hi, 2.0 * hi]
+    in_range = [lo + k * (hi - lo) / 6 for k in range(6)] + [hi]
+    levels = in_range + [1.5 * hi, 2.0 * hi]
     n0 = a.robots[0] if a.robots else 1600
     logout_s = 2700.0
     conditions: dict[str, dict] = {
@@ -299,12 +303,12 @@ def exp_optimum(a: argparse.Namespace, out: Path) -> None:
         best = max(levels, key=lambda g: means[g])
         ends = [mean_ci([gain_pct(b, e) for b, e in zip(per[best], per[end])]) for end in (levels[0], levels[-1])]
         interior = best not in (levels[0], levels[-1]) and all(ci_lo > 0 for _, ci_lo, _ in ends)
-        in_range = max((g for g in levels if g <= hi), key=lambda g: means[g])
-        rows.append([label, best, means[best], ends[0][0], ends[1][0], "yes" if interior else "no", in_range,
-                     gain_pct(means[in_range], means[hi])])
+        best_in = max(in_range, key=lambda g: means[g])
+        rows.append([label, best, means[best], ends[0][0], ends[1][0], "yes" if interior else "no", best_in,
+                     gain_pct(means[best_in], means[hi])])
         data.append({"condition": label, "gammas": levels, "rates": {f"{g:g}": v for g, v in per.items()},
                      "best_gamma": best, "gain_over_low_end_pct": ends[0], "gain_over_high_end_pct": ends[1],
-                     "interior": interior, "best_in_range": in_range})
+                     "interior": interior, "best_in_range": best_in})
     table = md_table(["condition", "best gamma", "throughput /h", f"best vs gamma {levels[0]:g} %",
                       f"best vs gamma {levels[-1]:g} %", "interior optimum (95 %)", "best in range",
                       f"best in range vs its top {hi:g} %"], rows)

@@ -92,7 +92,7 @@ class Metrics:
         self.cancelled = self.retargeted = self.redirected = 0
         self.plans_started = 0
         self.digs = self.slides = 0
-        self.shuffled_putaways = self.putaway_slides = self.shuffles_without_helper = 0
+        self.shuffled_putaways = self.putaway_slides = self.shuffles_no_idle_helper = 0
         self.lane_robots = 0
         self.lane_area = 0.0
         self._lane_last = 0.0
@@ -213,7 +213,7 @@ class Metrics:
             "requests_pending": len(st.pending), "requests_cancelled": self.cancelled,
             "requests_retargeted": self.retargeted, "requests_redirected": self.redirected,
             "deadlock_recoveries": self.deadlock_recoveries, "shuffled_putaways": self.shuffled_putaways,
-            "putaway_slides": self.putaway_slides, "shuffles_without_helper": self.shuffles_without_helper,
+            "putaway_slides": self.putaway_slides, "shuffles_no_idle_helper": self.shuffles_no_idle_helper,
             "events": self.events,
             "event_times_s": list(event_times_s),
             "station_served": {s.id: st.served[i] for i, s in enumerate(f.stations)},

@@ -31,7 +31,7 @@ from fc_digout.plan import FREE
 from fc_sim_node.config import RQ4_WINDOW_S, ScenarioEvent, SimConfig, rq4_events
 from fc_sim_node.digout import Digouts, Planner
 from fc_sim_node.events import EventKind, EventQueue
-from fc_sim_node.fleet import STATE_NAMES, Fleet, RobotState
+from fc_sim_node.fleet import STATE_NAMES, Fleet, RobotState, StoreGoal
 from fc_sim_node.floor import Floor
 from fc_sim_node.kinematics import Kinematics
 from fc_sim_node.lanes import Lanes
@@ -207,6 +207,14 @@ class Simulation:
             if fleet.state[r] == RobotState.AT_STATION:
                 assert type(fleet.hold[r]) is QueueSpace, f"robot {r} at a station outside its queue space"
         assert fleet.idle_count == sum(len(v) for v in fleet.idle_at.values())
+        # Every robot driving to or working in a block belongs to a live plan's crew or helps a shuffle.
+        crew = {r for run in self.digouts.runs.values() for r in run.crew if r is not None}
+        helpers = {g.helper for g in fleet.goal if type(g) is StoreGoal and g.helper >= 0}
+        for r in range(fleet.n):
+            if fleet.state[r] in (RobotState.FETCH, RobotState.IN_BLOCK):
+                assert r in crew or r in helpers, f"robot {r} is {fleet.state[r].name} for no plan or shuffle"
+            elif fleet.state[r] == RobotState.IDLE:
+                assert r in fleet.idle_at[fleet.node[r]], f"idle robot {r} not in the idle pool"
         for space in stations.space:
             assert len(space.users) <= space.capacity, "station queue space overfull"
         # Every request issued is pending, being dug out, on its way, or presented.

@@ -192,7 +192,7 @@ class Storage:
                 self._lanes.send_unladen(h, self.home_node[goal.block],
                                          functools.partial(self._helper_arrived, r, shifts_s + lower_s))
                 return
-            self._metrics.shuffles_without_helper += 1
+            self._metrics.shuffles_no_idle_helper += 1
         self._events.push(self._events.now + shifts_s + lower_s, _STORED, r, 0)
 
     def _helper_arrived(self, r: int, work_s: float, h: int) -> None:

@@ -24,7 +24,8 @@ def _tuner(state_file, extra=()):
     }
     cmd = [sys.executable, "-m", "esc_tuner_node.node", "--ros-args"]
     for k, v in params.items():
-        cmd += ["-p", f"{k}:={v}"]
+        if v is not None:  # None: leave the parameter at its default
+            cmd += ["-p", f"{k}:={v}"]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -207,3 +208,10 @@ def test_rejected_set_is_reported_and_the_tuner_goes_on(floor, start_tuner, tmp_
     assert floor.gamma() <= 15.0  # the stand-in kept its last accepted value
     assert len(floor.states) == 8  # every update published, rejected or not
     assert "rejected: too high" in _drain(tuner)
+
+
+def test_no_initial_value_starts_at_the_default_on_the_given_range(floor, start_tuner, tmp_path):
+    # A map's range set at start-up and no theta_0: gamma starts at 0.4 of [0.5, 5.5], not at the global 8.
+    start_tuner(tmp_path / "esc.json", extra={"gamma.initial": None, "gamma.lower": "0.5", "gamma.upper": "5.5"})
+    floor.spin_until(lambda: floor.gamma() != 0.0 and floor.pub.get_subscription_count() >= 1)
+    assert floor.gamma() == pytest.approx(2.5)

@@ -52,16 +52,16 @@ def test_shuffled_putaways_take_a_helper_robot_only_with_the_option(helpers):
     assert s["shuffled_putaways"] > 10
     assert helped_at_some_time == helpers
     if helpers:
-        assert s["shuffles_without_helper"] < s["shuffled_putaways"]
+        assert s["shuffles_no_idle_helper"] < s["shuffled_putaways"]
     else:
-        assert s["shuffles_without_helper"] == 0
+        assert s["shuffles_no_idle_helper"] == 0
 
 
 def test_a_fleet_with_no_idle_robot_shuffles_without_a_helper():
     sim = Simulation(build_floor(DENSE, "dense.yaml"), SimConfig(robots=40, seed=5, rho=12.0), planner(0.0))
     run_checked(sim, 2400.0)
     s = sim.summary()
-    assert s["shuffles_without_helper"] > 0 and s["completed"] > 0
+    assert s["shuffles_no_idle_helper"] > 0 and s["completed"] > 0
 
 
 def test_moves_of_one_step_on_a_common_cell_run_one_after_the_other():
@@ -75,7 +75,7 @@ def test_moves_of_one_step_on_a_common_cell_run_one_after_the_other():
     assert ready[2] == pytest.approx(ready[0] + KIN.lift_s)        # waits for the slide
 
 
-def test_a_robot_still_driving_to_the_block_starts_when_it_is_there():
+def test_a_crew_robot_ready_later_starts_its_moves_when_it_is_ready():
     crew_cell = [1]
     ready = step_times([Move(LIFT, 11, 1, 1, 0), Move(SLIDE, 11, 1, 0, 0), Move(LOWER, 11, 0, 0, 0)],
                        [25.0], crew_cell, 10.0, KIN, 3)

@@ -149,10 +149,13 @@ def test_transfer_grid_is_normalised_on_map1s_range(tmp_path, captured):
 
 def test_a_saved_run_is_reused_only_for_the_same_settings(tmp_path):
     spec = RunSpec(hours=0.1, seed=2)
-    config = {"seed": 2, "sim": {}, "gamma0": spec.resolved().gamma0,
+    # what run() saves: the resolved spec, with the ranges in use and run facts
+    config = {**json.loads(json.dumps(dataclasses.asdict(spec.resolved()))), "wall_s": 1.0, "mode": "in-process",
               "ranges": {n: list(r) for n, r in spec.tuning_ranges().items()}}
     assert experiments._saved_matches({"config": config}, spec)
     assert not experiments._saved_matches({"config": {**config, "gamma0": config["gamma0"] + 1.0}}, spec)
+    assert not experiments._saved_matches({"config": config}, dataclasses.replace(spec, hours=0.2))
+    assert not experiments._saved_matches({"config": config}, dataclasses.replace(spec, robots=200))
     old = {"gamma": [0.0, 20.0], "rho": [0.5, 5.0]}  # a run saved before MAP1 had its own ranges
     assert not experiments._saved_matches({"config": {**config, "ranges": old}}, spec)
     assert not experiments._saved_matches({"config": config}, dataclasses.replace(spec, sim={"window_s": 30.0}))
