@@ -50,14 +50,14 @@ def _floor(map_name: str) -> Floor:
     return load_floor(map_name)
 
 
-def gamma_range(map_name: str) -> tuple[float, float]:
+def map_gamma_range(map_name: str) -> tuple[float, float]:
     """The gamma tuning range of ``map_name`` (its ``tuning:`` section, else the global default)."""
     return RunSpec(map=map_name).tuning_ranges(_floor(map_name))["gamma"]
 
 
 def gamma_at(map_name: str, normalised: float) -> float:
     """The raw dig cost at ``normalised`` in [0, 1] of the map's gamma range."""
-    lo, hi = gamma_range(map_name)
+    lo, hi = map_gamma_range(map_name)
     return lo + normalised * (hi - lo)
 
 
@@ -255,7 +255,7 @@ def exp_gamma(a: argparse.Namespace, out: Path) -> None:
     table = md_table(["initial dig cost (normalised)", "gamma0", "fixed (last 2 h)", "ESC (last 2 h)",
                       "gain % last 2 h", "CI lo", "CI hi", "gain % after warm-up", "CI lo", "CI hi",
                       "ESC gamma (last 2 h)", "ESC rho (last 2 h)"], rows)
-    lo, hi = gamma_range(map_name)
+    lo, hi = map_gamma_range(map_name)
     table += (f"\nDig cost = {lo:g} + level x {hi - lo:g} (the map's gamma range [{lo:g}, {hi:g}]); both "
               f"parameters adapted; {len(seeds)} paired seeds; normalised by the fixed policy at "
               f"{levels[0]:g} ({ref:.0f}/h over the last 2 h).\n")
@@ -272,7 +272,7 @@ def exp_optimum(a: argparse.Namespace, out: Path) -> None:
     from fc_sim_node.simulation import ScenarioEvent
 
     map_name = a.map or "MAP2"
-    lo, hi = gamma_range(map_name)
+    lo, hi = map_gamma_range(map_name)
     # 7 points across the tuning range, and two beyond it (the planner's
     # plans still change up to about 2x its upper end, docs/ranges/).
     in_range = [lo + k * (hi - lo) / 6 for k in range(6)] + [hi]
@@ -358,7 +358,7 @@ def exp_transfer(a: argparse.Namespace, out: Path) -> None:
     test, clipped = {}, []
     for cases in scenarios.values():
         for m, n in cases:
-            lo, hi = gamma_range(m)
+            lo, hi = map_gamma_range(m)
             gamma0 = min(hi, max(lo, best_gamma))
             if gamma0 != best_gamma and m not in clipped:
                 clipped.append(m)

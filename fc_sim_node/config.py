@@ -68,7 +68,7 @@ class SimConfig:
     """One run's settings. Kinematics default to a Kiva-like drive unit.
 
     Model options (docs/simulator.md, "Model options"): ``unladen_in_lanes``
-    sends unladen robots between blocks, parks and stations through the
+    sends unladen robots (crews, shuffle helpers) to their block through the
     lanes and crossings (False: straight under the stored pods, sharing
     nothing); ``shuffle_helpers`` has a shuffled put-away's inward shifts done
     by a helper robot from the idle pool (False: by the laden robot itself);

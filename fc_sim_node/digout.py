@@ -365,24 +365,18 @@ class Digouts:
         run.crew[i] = r
         run.crew_ready[i] = math.inf
         self._fleet.set_state(r, _FETCH, self._events.now)
-        self._lanes.send_unladen(r, self._storage.home_node[run.block], functools.partial(self._crew_arrived, run, i))
+        self._lanes.send_unladen(r, self._storage.home_node[run.block], self.floor.cell_xy(run.block, run.crew_cell[i]),
+                                 functools.partial(self._crew_arrived, run, i))
 
-    def _crew_arrived(self, run: PlanRun, i: int, r: int) -> None:
-        fleet = self._fleet
-        x, y = self.floor.cell_xy(run.block, run.crew_cell[i])
-        fleet.node[r] = self._storage.home_node[run.block]
-        run.crew_ready[i] = self._kin.walk_end(self._events.now, fleet.xy[r], (x, y))
-        fleet.xy[r] = (x, y)
+    def _crew_arrived(self, run: PlanRun, i: int, _r: int, t: float) -> None:
+        run.crew_ready[i] = t
         if run.waiting:
             run.waiting = False
             self._run_step(run)
 
     def _run_step(self, run: PlanRun) -> None:
-        """Schedule the end of the current step, or wait for a crew robot not
-        yet assigned or still on its way. Moves of one step run at once on
-        their robots, but a move onto or off a cell that an earlier move of
-        the step uses waits until that move is done (robots and lifted pods
-        occupy cells)."""
+        """Schedule the end of the current step (its timing: ``step_times``),
+        or wait for a crew robot not yet assigned or still on its way."""
         fleet, kin, now = self._fleet, self._kin, self._events.now
         step = run.steps[run.step]
         for m in step:

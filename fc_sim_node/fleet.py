@@ -62,12 +62,13 @@ class StoreGoal:
 
 @dataclass(slots=True)
 class UnladenGoal:
-    """Drive unladen through the lanes to crossing ``node``, then call
-    ``on_arrival(robot)`` (a digout crew robot or a shuffle helper reaching
-    its block)."""
+    """Drive unladen through the lanes to crossing ``node``, walk in under the
+    pods to cell ``xy``, then call ``on_arrival(robot, t)`` with the time it
+    gets there (a digout crew robot or a shuffle helper reaching its block)."""
 
     node: int
-    on_arrival: Callable[[int], None]
+    xy: tuple[float, float]
+    on_arrival: Callable[[int, float], None]
 
 
 class AwaitingCell:

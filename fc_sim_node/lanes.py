@@ -170,16 +170,25 @@ class Lanes:
 
     # ------------------------------------------------------------ routing
 
-    def send_unladen(self, r: int, node: int, on_arrival: Callable[[int], None]) -> None:
+    def send_unladen(self, r: int, node: int, xy: tuple[float, float],
+                     on_arrival: Callable[[int, float], None]) -> None:
         """Unladen robot ``r``, at its crossing, drives through the lanes to
-        crossing ``node`` and then calls ``on_arrival(r)``; at once when it is
-        there already or when unladen robots do not use the lanes."""
+        crossing ``node`` (at once when it is there already or when unladen
+        robots do not use the lanes), walks in under the pods to cell ``xy``
+        and calls ``on_arrival(r, t)`` with the time it reaches the cell."""
         fleet = self._fleet
         if not self.unladen_in_lanes or fleet.node[r] == node:
-            on_arrival(r)
+            self._walk_in(r, node, xy, on_arrival)
             return
-        fleet.goal[r] = UnladenGoal(node, on_arrival)
+        fleet.goal[r] = UnladenGoal(node, xy, on_arrival)
         self.depart_node(r)
+
+    def _walk_in(self, r: int, node: int, xy: tuple[float, float], on_arrival: Callable[[int, float], None]) -> None:
+        fleet = self._fleet
+        fleet.node[r] = node
+        t = self._kin.walk_end(self._events.now, fleet.xy[r], xy)
+        fleet.xy[r] = xy
+        on_arrival(r, t)
 
     def _at_node(self, r: int, seg: int) -> None:
         f = self.floor
@@ -199,7 +208,7 @@ class Lanes:
                 fleet.goal[r] = None
                 self.release_hold(r)
                 fleet.moving[r] = False
-                goal.on_arrival(r)
+                self._walk_in(r, node, goal.xy, goal.on_arrival)
                 return
             seg = f.next_seg_table(goal.node)[node]
             self.request_segment(r, seg, f.seg_cells[seg])

@@ -189,24 +189,16 @@ class Storage:
             if h >= 0:
                 goal.helper = h
                 fleet.set_state(h, RobotState.FETCH, self._events.now)
-                self._lanes.send_unladen(h, self.home_node[goal.block],
+                self._lanes.send_unladen(h, self.home_node[goal.block], self.floor.cell_xy(goal.block, goal.shift[1]),
                                          functools.partial(self._helper_arrived, r, shifts_s + lower_s))
                 return
             self._metrics.shuffles_no_idle_helper += 1
         self._events.push(self._events.now + shifts_s + lower_s, _STORED, r, 0)
 
-    def _helper_arrived(self, r: int, work_s: float, h: int) -> None:
-        """Helper ``h`` walks in to the first pod to shift; ``r`` lowers its pod when the shifts are done."""
-        fleet = self._fleet
-        goal = fleet.goal[r]
-        assert isinstance(goal, StoreGoal)
-        now = self._events.now
-        fleet.set_state(h, RobotState.IN_BLOCK, now)
-        first = self.floor.cell_xy(goal.block, goal.shift[1])
-        t = self._kin.walk_end(now, fleet.xy[h], first) + work_s
-        fleet.xy[h] = first
-        fleet.node[h] = self.home_node[goal.block]
-        self._events.push(t, _STORED, r, 0)
+    def _helper_arrived(self, r: int, work_s: float, h: int, t: float) -> None:
+        """Helper ``h`` is at the first pod to shift at ``t``; ``r`` lowers its pod when the shifts are done."""
+        self._fleet.set_state(h, RobotState.IN_BLOCK, self._events.now)
+        self._events.push(t + work_s, _STORED, r, 0)
 
     def on_stored(self, r: int, _unused: object) -> None:
         fleet = self._fleet
