@@ -62,8 +62,8 @@ with time constant ``dither_tau_s``.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Collection, Sequence
+from dataclasses import MISSING, asdict, dataclass, fields
 
 PAPER_OMEGA_RAD_S = 0.002
 """Dither frequency of the paper's single-parameter runs (period ~52 min)."""
@@ -272,17 +272,22 @@ class ExtremumSeeker:
         """One law step at ``t_s = t_{k+1}`` with ``throughput`` = mean over [t_k, t_s).
 
         Returns :meth:`states` for the new interval. Raises ValueError when
-        ``t_s`` is not finite or not after the current t_k, or ``throughput``
-        is not finite or negative; the state is unchanged then.
+        ``t_s`` is not finite or not after the current t_k, ``throughput``
+        is not finite or negative, or the step would overflow: a value of the
+        law (normalised throughput, a filter, the integrator's step) that is
+        not finite is refused, never projected or stored. The state is
+        unchanged then; the caller may :meth:`hold` the interval instead.
         """
         t_s = self._checked_time(t_s)
         y = _finite(throughput, "throughput")
         if y < 0:
             raise ValueError(f"throughput must be >= 0, got {y}")
-        if self._y_nom is None and not self.in_warmup() and y > 0:
-            self._y_nom = y
-        if not self.in_warmup() and self._y_nom is not None:
-            self._step(t_s - self._t_k, y / self._y_nom)
+        y_nom = self._y_nom
+        if y_nom is None and not self.in_warmup() and y > 0:
+            y_nom = y
+        if not self.in_warmup() and y_nom is not None:
+            self._step(t_s - self._t_k, y / y_nom)
+        self._y_nom = y_nom
         self._t_k = t_s
         return self.states()
 
@@ -304,21 +309,28 @@ class ExtremumSeeker:
         return t_s
 
     def _step(self, dt_s: float, y_n: float) -> None:
+        """One step of the law on normalised ``y_n``: computed aside, stored only when every value is finite."""
         s = self.settings
         y_prev = y_n if self._y_prev is None else self._y_prev
-        self._y_hp = self._high_pass(y_n, y_prev, 1.0 / (1.0 + dt_s / s.tau_h_s))
-        self._y_prev = y_n
+        y_hp = self._high_pass(y_n, y_prev, 1.0 / (1.0 + dt_s / s.tau_h_s))
         alpha_l = (dt_s / s.tau_l_s) / (1.0 + dt_s / s.tau_l_s)
         beta = dt_s / (s.dither_tau_s + dt_s)
+        xi, xi_lp, steps, envelope = [], [], [], list(self._envelope)
         for i, p in enumerate(self.params):
-            self._xi[i] = self._y_hp * self._demodulator(p, self._t_k)
-            self._xi_lp[i] = alpha_l * self._xi[i] + (1.0 - alpha_l) * self._xi_lp[i]
-            self._theta_hat[i] = _clip01(self._theta_hat[i] + s.gain * self._xi_lp[i] * dt_s)
+            xi.append(y_hp * self._demodulator(p, self._t_k))
+            xi_lp.append(alpha_l * xi[i] + (1.0 - alpha_l) * self._xi_lp[i])
+            steps.append(self._theta_hat[i] + s.gain * xi_lp[i] * dt_s)
             if s.adaptive_dither:
-                gradient = 2.0 * self._xi_lp[i] / (s.amplitude * self._envelope[i])
+                gradient = 2.0 * xi_lp[i] / (s.amplitude * envelope[i])
                 target = min(1.0, max(s.dither_min_fraction, abs(gradient) / s.dither_gradient_ref))
-                e = self._envelope[i]
-                self._envelope[i] = target if target > e else e + beta * (target - e)
+                e = envelope[i]
+                envelope[i] = target if target > e else e + beta * (target - e)
+        if not all(math.isfinite(v) for v in (y_n, y_hp, *xi, *xi_lp, *steps, *envelope)):
+            raise ValueError(f"law step at t={self._t_k:g} s overflows (normalised throughput {y_n:g}, "
+                             f"high-passed {y_hp:g}, low-passed {xi_lp})")
+        self._y_hp, self._y_prev = y_hp, y_n
+        self._xi, self._xi_lp, self._envelope = xi, xi_lp, envelope
+        self._theta_hat = [_clip01(step) for step in steps]
 
     def _high_pass(self, y_n: float, y_prev: float, h: float) -> float:
         """Backward-Euler high-pass of the normalised throughput."""
@@ -343,27 +355,109 @@ class ExtremumSeeker:
         }
 
     @classmethod
-    def from_dict(cls, d: dict) -> ExtremumSeeker:
-        """Rebuild from :meth:`to_dict`. Raises ValueError on a malformed dict."""
+    def from_dict(cls, d: object, names: Sequence[str] | None = None) -> ExtremumSeeker:
+        """Rebuild from :meth:`to_dict`; ``names``, when given, are the parameter
+        names the caller tunes, in order, and the state must be for those.
+
+        Every field is checked before anything is built: the same keys as
+        :meth:`to_dict` writes (fields with a default may be missing), JSON
+        types (a number is never a bool), finite numbers, the parameters' and
+        settings' own checks, vectors with one value per parameter, theta_hat
+        in [0, 1] (normalised), the dither envelope in (0, 1], ``y_nom`` > 0
+        and ``y_prev`` >= 0 (or null, ``y_prev`` only with ``y_nom``), and
+        ``t_k_s`` not before ``t_start_s``. Raises ValueError ("malformed ESC
+        state: <field>: ...") naming the first field that fails.
+        """
         try:
-            if d["version"] != 1:
-                raise ValueError(f"unsupported ESC state version {d['version']}")
-            params = [TunedParameter(**p) for p in d["params"]]
-            st = d["state"]
-            seeker = cls(params, EscSettings(**d["settings"]), st["t_start_s"])
-            n = len(params)
-            vectors = {k: [float(v) for v in st[k]] for k in ("theta_hat", "xi", "xi_lp", "envelope")}
-            if any(len(v) != n for v in vectors.values()):
-                raise ValueError("ESC state vectors do not match the parameter count")
-            seeker._t_k = float(st["t_k_s"])
-            seeker._theta_hat, seeker._xi = vectors["theta_hat"], vectors["xi"]
-            seeker._xi_lp, seeker._envelope = vectors["xi_lp"], vectors["envelope"]
-            seeker._y_hp = float(st["y_hp"])
-            seeker._y_prev = None if st["y_prev"] is None else float(st["y_prev"])
-            seeker._y_nom = None if st["y_nom"] is None else float(st["y_nom"])
-        except (KeyError, TypeError) as exc:
-            raise ValueError(f"malformed ESC state: {exc!r}") from exc
+            return cls._restored(d, names)
+        except ValueError as err:
+            raise ValueError(f"malformed ESC state: {err}") from None
+
+    @classmethod
+    def _restored(cls, d: object, names: Sequence[str] | None) -> ExtremumSeeker:
+        d = _object(d, "", {"version", "params", "settings", "state"})
+        if d["version"] != 1:
+            raise ValueError(f"version: unsupported ESC state version {d['version']!r}")
+        if not isinstance(d["params"], list):
+            raise ValueError(f"params must be a list, got {d['params']!r}")
+        params = []
+        for i, raw in enumerate(d["params"]):
+            kwargs = _dataclass_fields(TunedParameter, raw, f"params[{i}]")
+            try:
+                params.append(TunedParameter(**kwargs))
+            except ValueError as err:
+                raise ValueError(f"params[{i}]: {err}") from None
+        if names is not None and [p.name for p in params] != list(names):
+            raise ValueError(f"params: the state tunes {[p.name for p in params]}, not {list(names)}")
+        settings = EscSettings(**_dataclass_fields(EscSettings, d["settings"], "settings"))
+        st = _object(d["state"], "state", _STATE_KEYS)
+        t_start_s, t_k_s = _number(st["t_start_s"], "state.t_start_s"), _number(st["t_k_s"], "state.t_k_s")
+        if t_k_s < t_start_s:
+            raise ValueError(f"state.t_k_s {t_k_s} is before state.t_start_s {t_start_s}")
+        n = len(params)
+        vectors = {}
+        for key in ("theta_hat", "xi", "xi_lp", "envelope"):
+            if not isinstance(st[key], list) or len(st[key]) != n:
+                raise ValueError(f"state.{key} must be a list of {n} numbers, one per parameter, got {st[key]!r}")
+            vectors[key] = [_number(v, f"state.{key}[{i}]") for i, v in enumerate(st[key])]
+        for i, v in enumerate(vectors["theta_hat"]):
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"state.theta_hat[{i}] must be in [0, 1] (normalised), got {v}")
+        for i, v in enumerate(vectors["envelope"]):
+            if not 0.0 < v <= 1.0:
+                raise ValueError(f"state.envelope[{i}] must be in (0, 1], got {v}")
+        y_hp = _number(st["y_hp"], "state.y_hp")
+        y_prev = None if st["y_prev"] is None else _number(st["y_prev"], "state.y_prev")
+        y_nom = None if st["y_nom"] is None else _number(st["y_nom"], "state.y_nom")
+        if y_nom is not None and not y_nom > 0:
+            raise ValueError(f"state.y_nom (the nominal throughput) must be > 0, got {y_nom}")
+        if y_prev is not None and (y_prev < 0 or y_nom is None):
+            raise ValueError(f"state.y_prev must be >= 0 and come with state.y_nom, got {y_prev} with {y_nom}")
+        seeker = cls(params, settings, t_start_s)
+        seeker._t_k = t_k_s
+        seeker._theta_hat, seeker._xi = vectors["theta_hat"], vectors["xi"]
+        seeker._xi_lp, seeker._envelope = vectors["xi_lp"], vectors["envelope"]
+        seeker._y_hp, seeker._y_prev, seeker._y_nom = y_hp, y_prev, y_nom
         return seeker
+
+
+_STATE_KEYS = {"t_start_s", "t_k_s", "theta_hat", "xi", "xi_lp", "envelope", "y_hp", "y_prev", "y_nom"}
+
+
+def _object(raw: object, where: str, keys: Collection[str], optional: Collection[str] = ()) -> dict:
+    """``raw`` as a JSON object with exactly ``keys`` (those in ``optional`` may be missing)."""
+    if not isinstance(raw, dict):
+        raise ValueError(f"{where or 'the state'} must be an object, got {raw!r}")
+    prefix = f"{where}." if where else ""
+    unknown = sorted(map(str, set(raw) - set(keys)))
+    if unknown:
+        raise ValueError(f"{prefix}{unknown[0]}: unknown field")
+    missing = sorted(set(keys) - set(optional) - set(raw))
+    if missing:
+        raise ValueError(f"{prefix}{missing[0]}: missing")
+    return raw
+
+
+def _number(raw: object, where: str) -> float:
+    """A finite JSON number (not a bool) as a float."""
+    if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+        raise ValueError(f"{where} must be a number, got {raw!r}")
+    return _finite(raw, where)
+
+
+def _dataclass_fields(cls: type, raw: object, where: str) -> dict:
+    """``raw`` checked against the fields of dataclass ``cls`` (annotated str,
+    bool, float or float | None): the keyword arguments to build it with."""
+    fs = {f.name: f for f in fields(cls)}
+    kwargs = _object(raw, where, fs, {name for name, f in fs.items() if f.default is not MISSING})
+    for key, value in kwargs.items():
+        kind, label = str(fs[key].type), f"{where}.{key}"
+        if kind in ("float", "float | None"):
+            if not (value is None and kind == "float | None"):
+                _number(value, label)
+        elif not isinstance(value, {"str": str, "bool": bool}[kind]):
+            raise ValueError(f"{label} must be a {kind}, got {value!r}")
+    return kwargs
 
 
 Plant = Callable[[float, list[float]], float]

@@ -12,11 +12,21 @@ has ``<name>.node``, ``.lower``, ``.upper``, ``.initial``, ``.omega`` and
 ``.integer``. With ``state_file`` set, the law's state is saved after each
 update and a restarted tuner resumes from it.
 
-Inputs it ignores, with a warning: NaN or negative throughput, windows older
-than the last update (stale), and an interval its windows do not cover
+Windows it refuses, with a warning, before they reach the law or the state
+file: NaN or negative throughput, and those :class:`esc_tuner_node.intake.WindowIntake`
+refuses (ending more than one update period after sim time, stale, overlapping
+one already taken, more retrievals than ``pick_capacity`` allows). A window
+ending after sim time waits until sim time (``/clock``, with
+``use_sim_time``) reaches it. Updates that hold (no law step, parameters
+unchanged, state still published): an interval its windows do not cover
 (:func:`esc_tuner_node.throughput.interval_throughput`: a missing window, or
-one that straddles the interval's start). Such an update holds: no law step,
-parameters unchanged, state still published.
+one that straddles the interval's start), and a step the law refuses because
+a value would not be finite (that state is not saved). More than
+``MAX_HELD_REPLAY`` intervals in a row with no window at all (windows resume
+after a gap) are skipped in one hold, with one warning.
+
+At start-up it refuses a ``state_file`` that is not a valid state for its
+``tuned`` parameters, and ``-p`` names it does not declare.
 """
 
 from __future__ import annotations
@@ -32,15 +42,17 @@ import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockType, JumpThreshold
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from esc_tuner_node.esc import EscSettings, ExtremumSeeker, ParameterState, TunedParameter
+from esc_tuner_node.intake import Refused, WindowIntake
 from esc_tuner_node.throughput import TIME_EPS_S, interval_throughput
 from esc_tuner_node.tuned import BUILTIN, Builtin, omega_for
 from fc_ros.launch import StartupError, run_node
-from fc_ros.params import ParamSpec, declare, values
-from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
+from fc_ros.params import ParamSpec, check_overrides, declare, values
+from fc_ros.qos import ESC_STATE_QOS, THROUGHPUT_QOS
 from fc_ros.time import to_msg, to_s
 from msgs_schema.msg import EscParameter, EscState, Throughput
 
@@ -63,8 +75,17 @@ PARAMS = (
               1e-6, 1e3, read_only=True),
     ParamSpec("dither_tau_s", 3600.0, "Adaptive dither: decay time constant (s)", 1.0, 1e6, read_only=True),
     ParamSpec("state_file", "", "JSON file to save the law's state to and resume from", read_only=True),
+    ParamSpec("pick_capacity", 0.0, "Stations' pick capacity (per hour): windows with more than twice it are "
+              "refused; 0 = no check", 0.0, 1e9, read_only=True),
     ParamSpec("set_timeout_s", 10.0, "Wall seconds to wait for a set_parameters answer", 0.1, 3600.0),
 )
+
+CHECK_PERIOD_S = 0.2
+"""Wall seconds between checks of unanswered parameter sets."""
+
+MAX_HELD_REPLAY = 12
+"""Intervals with no window at all that are held one by one (one warning and
+one /esc/state each); a longer run of them is skipped in one hold."""
 
 
 def tuned_specs(name: str, n_tuned: int, bounds: tuple[float, float] | None = None) -> tuple[ParamSpec, ...]:
@@ -111,12 +132,14 @@ class EscTunerNode(Node):
                     if s not in bounds]
             declare(self, rest)
             specs += bounds + rest
+        check_overrides(self)  # before anything is set on other nodes
         self._p = p
         self._seeker = self._load_or_create(p, values(self, specs))
         self._dt_s = p["dt_s"]
         self._t_k = self._seeker.t_s  # start of the interval being measured
         self._update_index = round(self._t_k / self._dt_s)
-        self._windows: dict[float, dict] = {}  # t_end -> window row (t_start, t_end, completed)
+        self._intake = WindowIntake(self._t_k, self._dt_s, p["pick_capacity"], THROUGHPUT_QOS.depth)
+        self._windows: dict[float, dict] = {}  # t_end -> window row (t_start, t_end, completed), taken
         self._pending: dict[str, tuple[object, list[int], float]] = {}  # node -> (future, param idx, t sent)
         self._results: dict[int, tuple[bool, str]] = {}
         self._inflight: tuple[float, float] | None = None  # (t_k, y) of an update whose sets are pending
@@ -126,18 +149,23 @@ class EscTunerNode(Node):
             node: self.create_client(SetParameters, f"/{node}/set_parameters")
             for node in dict.fromkeys(tp.node for tp in self._seeker.params)
         }
-        self._state_pub = self.create_publisher(EscState, "/esc/state", LATCHED_QOS)
+        self._state_pub = self.create_publisher(EscState, "/esc/state", ESC_STATE_QOS)
         if p["active"]:
             self._apply_initial()
         self.create_subscription(Throughput, "/throughput", self._on_window, THROUGHPUT_QOS)
-        self.create_timer(0.2, self._check_timeouts, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # Each /clock message moves sim time on: windows that waited for it are checked then.
+        self._clock_jump = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=None, on_clock_change=False),
+            post_callback=lambda _jump: self._take(*self._intake.release(self._sim_now())))
+        self._last_check = time.monotonic()
+        self.create_timer(CHECK_PERIOD_S, self._check_timeouts, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # --- law state -------------------------------------------------------
     def _load_or_create(self, p: dict, per_param: dict) -> ExtremumSeeker:
         path = p["state_file"]
         if path and Path(path).exists():
             try:
-                seeker = ExtremumSeeker.from_dict(json.loads(Path(path).read_text()))
+                seeker = ExtremumSeeker.from_dict(json.loads(Path(path).read_text()), p["tuned"])
             except (OSError, ValueError) as err:
                 raise StartupError(f"cannot resume from {path}: {err}") from err
             self.get_logger().info(f"resuming from {path} at t={seeker.t_s:g} s")
@@ -215,7 +243,14 @@ class EscTunerNode(Node):
         self._finish_if_answered()
 
     def _check_timeouts(self) -> None:
+        """Give up on sets unanswered after ``set_timeout_s``. Time this
+        process itself was not running (SIGSTOP, a stalled machine: the 0.2-s
+        check came late) does not count: an answer that came in meanwhile is
+        waiting to be taken."""
         now = time.monotonic()
+        away, self._last_check = now - self._last_check - CHECK_PERIOD_S, now
+        if away > CHECK_PERIOD_S:
+            self._pending = {n: (f, idx, sent + away) for n, (f, idx, sent) in self._pending.items()}
         for node, (future, idx, sent) in list(self._pending.items()):
             if now - sent > self._p["set_timeout_s"]:
                 del self._pending[node]
@@ -226,22 +261,43 @@ class EscTunerNode(Node):
         self._finish_if_answered()
 
     # --- updates -------------------------------------------------------
+    def _sim_now(self) -> float | None:
+        """The node's time in seconds (sim time with use_sim_time); None before the first /clock."""
+        clock = self.get_clock()
+        now_ns = clock.now().nanoseconds
+        return None if clock.ros_time_is_active and now_ns == 0 else now_ns * 1e-9
+
     def _on_window(self, msg: Throughput) -> None:
         t_end, t_start = to_s(msg.window_end), to_s(msg.window_start)
         if not math.isfinite(msg.rate_per_hour) or msg.rate_per_hour < 0 or t_end <= t_start:
             self.get_logger().warning(f"ignoring a bad throughput window ending at t={t_end:g} s")
             return
-        if t_end <= self._t_k + TIME_EPS_S or t_end in self._windows:
+        row = {"t_start": t_start, "t_end": t_end, "completed": msg.completed}
+        self._take(*self._intake.offer(row, self._sim_now()))
+
+    def _take(self, taken: list[dict], refused: list[Refused]) -> None:
+        """Buffer the windows the intake took, warn about those it refused, run the updates now measured."""
+        for r in refused:
+            if not r.stale:
+                self.get_logger().warning(f"ignoring a throughput window: {r.reason}")
+                continue
             self._stale += 1
             if self._stale == 1 or self._stale % 100 == 0:
                 self.get_logger().warning(f"ignoring stale throughput windows ({self._stale} so far)")
-            return
-        self._windows[t_end] = {"t_start": t_start, "t_end": t_end, "completed": msg.completed}
-        self._maybe_update()
+        for w in taken:
+            self._windows[w["t_end"]] = w
+        if taken:
+            self._maybe_update()
 
     def _maybe_update(self) -> None:
-        """Run every update whose interval has been measured, one at a time."""
+        """Run every update whose interval has been measured, one at a time; more than
+        MAX_HELD_REPLAY intervals with no window at all are skipped in one hold."""
         while self._inflight is None and self._windows and max(self._windows) >= self._t_k + self._dt_s - TIME_EPS_S:
+            empty = math.floor((min(w["t_start"] for w in self._windows.values()) - self._t_k + TIME_EPS_S)
+                               / self._dt_s)
+            if empty > MAX_HELD_REPLAY:
+                self._skip(empty)
+                continue
             t_k, t_next = self._t_k, self._t_k + self._dt_s  # y_k: the windows inside [t_k, t_next] only
             ended = [w for t, w in self._windows.items() if t <= t_next + TIME_EPS_S]
             self._windows = {t: w for t, w in self._windows.items() if t > t_next + TIME_EPS_S}
@@ -260,9 +316,28 @@ class EscTunerNode(Node):
             if not self._p["active"]:
                 self._publish(t_next, y)
                 continue
+            try:
+                states = self._seeker.update(t_next, y)
+            except ValueError as err:  # the step would overflow: refused, the interval holds
+                self.get_logger().warning(f"update at t={t_next:g} s held: {err}")
+                self._seeker.hold(t_next)
+                self._publish(t_next, y, hold_reason=f"law step refused: {err}", save=False)
+                continue
             self._inflight = (t_next, y)
-            self._send(self._seeker.update(t_next, y))
+            self._send(states)
             self._finish_if_answered()
+
+    def _skip(self, n: int) -> None:
+        """Close ``n`` intervals with no window at all in one hold: one warning, one /esc/state."""
+        t_to = self._t_k + n * self._dt_s
+        self.get_logger().warning(f"no throughput windows from t={self._t_k:g} to {t_to:g} s: "
+                                  f"{n} updates skipped in one hold")
+        self._t_k = t_to
+        self._update_index += n
+        self._results = {}
+        if self._p["active"]:
+            self._seeker.hold(t_to)
+        self._publish(t_to, math.nan, hold_reason=f"skipped {n} updates: no throughput windows")
 
     def _finish_if_answered(self) -> None:
         if self._pending or self._inflight is None:
@@ -272,7 +347,7 @@ class EscTunerNode(Node):
         self._publish(t_next, y)
         self._maybe_update()
 
-    def _publish(self, t_s: float, y: float, hold_reason: str = "") -> None:
+    def _publish(self, t_s: float, y: float, hold_reason: str = "", save: bool = True) -> None:
         nominal = self._seeker.nominal_throughput
         msg = EscState(update_index=self._update_index, active=self._p["active"], throughput=float(y),
                        throughput_normalised=float(y / nominal) if nominal and math.isfinite(y) else math.nan)
@@ -280,7 +355,8 @@ class EscTunerNode(Node):
         default = (not hold_reason and self._p["active"], hold_reason)
         msg.parameters = [parameter_msg(s, *self._results.get(i, default)) for i, s in enumerate(self._seeker.states())]
         self._state_pub.publish(msg)
-        self._save()  # after publishing: a tuner killed in between redoes this update on restart
+        if save:
+            self._save()  # after publishing: a tuner killed in between redoes this update on restart
 
 
 def main(args=None) -> int:

@@ -2,12 +2,22 @@
 
     fc-bag info BAG
     fc-bag recover BAG [--no-backup]
-    fc-bag export BAG --out DIR [--force]
-    fc-bag play BAG [--rate R] [--topics ...] [--start-offset-s S] [...]
+    fc-bag export BAG --out DIR [--force] [--allow-partial]
+    fc-bag play BAG [--rate R] [--topics ...] [--start-offset-s S] [--allow-partial] [...]
 
-BAG is a bag directory or an ``.mcap`` file. Exit status: 0 on success, 2 on
-bad input (not a bag, corrupt or unrecoverable, refused overwrite) with a
-one-line ``fc-bag: error: ...`` on stderr.
+BAG is a bag directory (one or more ``.mcap`` files: a split bag, or one a
+respawned recorder continued) or an ``.mcap`` file; every command reads every
+file of it and checks every CRC, and ``info`` prints a line per file, then
+totals. Each incomplete file (a crash, a full disk) and a bad
+``metadata.yaml`` give one ``fc-bag: warning: ...`` line each on stderr, and
+export and play use the readable part. A corrupt file (a chunk failing its CRC check, or an
+unparsable record) is an error naming the file, the offset and what is still
+readable, unless ``--allow-partial`` (export, play) makes it a warning and
+uses the intact chunks; ``info`` prints its report first.
+
+Exit status: 0 on success; 1 for a corrupt file (without ``--allow-partial``);
+2 on bad input (not a bag, nothing readable, unrecoverable, refused
+overwrite, a failed write). Errors are one ``fc-bag: error: ...`` line on stderr.
 """
 
 import argparse
@@ -16,19 +26,43 @@ from datetime import UTC, datetime
 
 from fc_bag.export import export
 from fc_bag.player import add_arguments, play
-from fc_bag.reader import Bag, BagError
+from fc_bag.reader import Bag, BagError, CorruptBagError
 from fc_bag.recover import recover
+
+
+def _warn(line):
+    print(f"fc-bag: warning: {line}", file=sys.stderr)
+
+
+def _file_line(f):
+    """One line for a file of the bag: counts, log-time span, completeness, CRCs."""
+    span = "-" if f.start_ns is None else f"{f.start_ns / 1e9:.3f}-{f.end_ns / 1e9:.3f} s"
+    state = "complete" if f.complete else f"incomplete (readable up to {f.stop})"
+    crc = (f"CORRUPT ({len(f.damage)} corrupt parts)" if f.corrupt
+           else f"CRC of {f.chunk_count} chunks ok")
+    return f"{f.mcap_path}  {f.message_count} msgs  {f.chunk_count} chunks  {span}  {state}  {crc}"
 
 
 def _info(args):
     info = Bag(args.bag).info
     start = "-" if info.start_ns is None else datetime.fromtimestamp(
         info.start_ns / 1e9, tz=UTC).isoformat(timespec="milliseconds")
-    state = "yes (footer and summary)" if info.complete else (
-        f"no (no footer; readable up to {info.stop_reason or 'end of file'}; "
-        "run fc-bag recover)")
-    print(f"file:      {info.mcap_path}")
+    cut = [f for f in info.files if not f.complete]
+    every = " in every file" if len(info.files) > 1 else ""
+    state = f"yes (footer and summary{every})" if info.complete else "no ({}; run fc-bag recover)".format(
+        "; ".join(f"{f.mcap_path.name}: no footer; readable up to {f.stop}" for f in cut))
+    integrity = ("CORRUPT: " + "; ".join(f"{f.mcap_path.name}: {d.line()}" for f in info.files
+                                         for d in f.damage) if info.corrupt
+                 else f"ok (CRC of all {info.chunk_count} chunks checked)")
+    if info.bag_dir is not None:
+        print(f"bag:       {info.bag_dir} ({len(info.files)} "
+              f"{'file' if len(info.files) == 1 else 'files'})")
+    for f in info.files:
+        print(f"file:      {_file_line(f)}")
     print(f"complete:  {state}")
+    print(f"integrity: {integrity}")
+    print(f"metadata:  {info.metadata_problem or ('ok' if info.bag_dir else '- (bare .mcap)')}")
+    print(f"readable:  {info.readable()}")
     print(f"messages:  {info.message_count}")
     print(f"duration:  {info.duration_ns / 1e9:.3f} s")
     print(f"start:     {start} ({info.start_ns if info.start_ns is not None else '-'} ns)")
@@ -36,6 +70,9 @@ def _info(args):
     for name, topic in sorted(info.topics.items()):
         print(f"topic:     {name:<{width}}  {topic.type}  {topic.message_count} msgs  "
               f"{topic.serialization_format}")
+    if info.corrupt:
+        raise CorruptBagError(f"{info.corruption()}; fc-bag recover rebuilds the file without "
+                              "the damage")
     return 0
 
 
@@ -45,7 +82,9 @@ def _recover(args):
 
 
 def _export(args):
-    report = export(args.bag, args.out, force=args.force)
+    report = export(args.bag, args.out, force=args.force, allow_partial=args.allow_partial)
+    for line in report.warnings:
+        _warn(line)
     print(f"wrote {len(report.files)} files to {args.out}")
     for topic, reason in sorted(report.skipped.items()):
         print(f"skipped {topic}: {reason}")
@@ -53,7 +92,7 @@ def _export(args):
 
 
 def _play(args):
-    stats = play(args)
+    stats = play(args, warn=_warn)
     print(f"played {stats.messages} messages in {stats.wall_s:.3f} s "
           f"({stats.rate_msgs_per_s:.0f} msgs/s)")
     return 0
@@ -70,10 +109,11 @@ class _Parser(argparse.ArgumentParser):
 def _parser():
     parser = _Parser(prog="fc-bag", description="rosbag2 MCAP bag tools")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    info = sub.add_parser("info", help="topics, counts, duration, completeness")
+    info = sub.add_parser("info", help="topics, counts, duration, completeness, integrity")
     info.add_argument("bag")
     info.set_defaults(run=_info)
-    recover_cmd = sub.add_parser("recover", help="rebuild the index/summary of a crashed bag")
+    recover_cmd = sub.add_parser(
+        "recover", help="rebuild a crashed or corrupt bag, or its bad metadata.yaml")
     recover_cmd.add_argument("bag")
     recover_cmd.add_argument("--no-backup", action="store_true", help="do not keep <file>.bak")
     recover_cmd.set_defaults(run=_recover)
@@ -81,6 +121,8 @@ def _parser():
     export_cmd.add_argument("bag")
     export_cmd.add_argument("--out", required=True)
     export_cmd.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    export_cmd.add_argument("--allow-partial", action="store_true",
+                            help="export the intact chunks of a corrupt bag")
     export_cmd.set_defaults(run=_export)
     play = sub.add_parser("play", help="republish with a regenerated /clock")
     add_arguments(play)
@@ -96,7 +138,7 @@ def main(argv=None):
     except (BagError, ValueError, ImportError, AttributeError, OSError) as err:
         print(f"fc-bag: error: {str(err).splitlines()[0] if str(err) else type(err).__name__}",
               file=sys.stderr)
-        return 2
+        return 1 if isinstance(err, CorruptBagError) else 2
 
 
 if __name__ == "__main__":

@@ -18,6 +18,11 @@ serialization, no node, imported by :func:`export` only: :func:`flatten` and
 :func:`csv_name` need no ROS); topics whose type is not installed, or whose
 messages the installed type cannot deserialize (the definition changed since
 recording), are skipped and reported, with no CSV written for them.
+
+Damaged bags: a corrupt file is refused (CorruptBagError) unless
+``allow_partial``, which exports the chunks that pass their CRC check; an
+incomplete file exports its readable part. Either way the problems, each with
+the file and offset, are in ``ExportReport.warnings``.
 """
 
 import array
@@ -35,6 +40,7 @@ from fc_bag.ros_glue import import_type
 class ExportReport:
     files: list = field(default_factory=list)
     skipped: dict = field(default_factory=dict)  # topic -> reason
+    warnings: list = field(default_factory=list)  # one line per problem of the bag
 
 
 def _is_message(value):
@@ -154,24 +160,24 @@ def _undecodable(topic):
     return f"cannot deserialize {topic.type} with the installed type ({why})"
 
 
-def export(bag_path, out_dir, *, force=False):
+def export(bag_path, out_dir, *, force=False, allow_partial=False):
     """Write CSVs and plots of the bag at ``bag_path`` into ``out_dir``; returns ExportReport.
 
     Raises BagError for a non-bag path, an incomplete file with no readable
     message, or an existing non-empty ``out_dir`` without ``force`` (which
-    overwrites files of the same names only).
+    overwrites files of the same names only); CorruptBagError for a corrupt
+    file without ``allow_partial``. Nothing is written when it raises.
     """
     from rclpy.serialization import deserialize_message
 
     bag = Bag(bag_path)
     if not bag.info.complete and bag.info.message_count == 0:
-        raise BagError(f"{bag.info.mcap_path}: no readable message before "
-                       f"{bag.info.stop_reason or 'end of file'}")
+        raise BagError(bag.info.nothing_readable())
+    report = ExportReport(warnings=bag.check(allow_partial=allow_partial))
     out_dir = Path(out_dir)
     if out_dir.exists() and (not out_dir.is_dir() or (any(out_dir.iterdir()) and not force)):
         raise BagError(f"{out_dir} exists and is not an empty directory (use --force)")
     out_dir.mkdir(parents=True, exist_ok=True)
-    report = ExportReport()
     types = {}
     for name, topic in sorted(bag.info.topics.items()):
         try:
@@ -180,7 +186,7 @@ def export(bag_path, out_dir, *, force=False):
             report.skipped[name] = f"type {topic.type} not installed"
     rows = defaultdict(list)
     decoded = defaultdict(list)
-    for msg in bag.messages(sorted(types)):
+    for msg in bag.messages(sorted(types), allow_partial=allow_partial):
         if msg.topic in report.skipped:
             continue
         try:

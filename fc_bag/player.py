@@ -15,7 +15,13 @@ and at ``--clock-hz`` while waiting between messages. The bag's own
 ``/clock`` and ``/parameter_events`` are then not replayed, even if recorded
 (a second clock source would fight the generated one, and old parameter
 events would look like live changes); name them in ``--topics`` to replay
-them anyway. Exit status: 0 after playing, 2 on bad input.
+them anyway.
+
+Damaged bags: a corrupt file is refused before any node starts, unless
+``--allow-partial``, which plays the chunks that pass their CRC check; an
+incomplete file plays its readable part. The problems, each with the file and
+offset, are printed as warnings first. Exit status: 0 after playing, 1 for a
+corrupt file without ``--allow-partial``, 2 on bad input.
 """
 
 import argparse
@@ -30,7 +36,7 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from fc_bag import metadata as md
-from fc_bag.reader import Bag, BagError
+from fc_bag.reader import Bag, BagError, CorruptBagError
 from fc_bag.ros_glue import dict_to_profile, import_type, start_node, stop_node, stop_on_signals
 
 MIN_DEPTH = 1000
@@ -57,7 +63,7 @@ def selected_topics(info, topics=None, *, clock=True):
     if topics is not None:
         missing = sorted(set(topics) - set(info.topics))
         if missing:
-            raise BagError(f"{info.mcap_path}: no topic {', '.join(missing)} in bag")
+            raise BagError(f"{info.path}: no topic {', '.join(missing)} in bag")
         return sorted(set(topics))
     return sorted(t for t in info.topics if not (clock and t in NOT_REPLAYED_WITH_CLOCK))
 
@@ -84,15 +90,18 @@ def _stamp(ns):
 class Player:
     """Publish a bag's messages from ``node``. ``run()`` plays once and returns PlayStats.
 
-    Raises BagError for an unknown topic, ValueError for a negative rate or
-    offset, ImportError when a type is not installed.
+    ``allow_partial`` plays a corrupt file's intact chunks. Raises BagError
+    for an unknown topic, ValueError for a negative rate or offset,
+    ImportError when a type is not installed; ``run()`` raises CorruptBagError
+    for a corrupt file without ``allow_partial``.
     """
 
     def __init__(self, node, bag, *, rate=1.0, topics=None, start_offset_s=0.0, clock=True,
-                 clock_hz=40.0):
+                 clock_hz=40.0, allow_partial=False):
         if rate < 0 or start_offset_s < 0 or clock_hz <= 0:
             raise ValueError("rate and start offset must be >= 0, clock_hz > 0")
         self._bag = bag
+        self._allow_partial = allow_partial
         self._rate = rate
         self._start_offset_ns = int(start_offset_s * 1e9)
         self._clock_period_s = 1.0 / clock_hz
@@ -120,7 +129,7 @@ class Player:
         start_ns = (info.start_ns or 0) + self._start_offset_ns
         wall0 = time.monotonic()
         count = 0
-        for msg in self._bag.messages(self._topics):
+        for msg in self._bag.messages(self._topics, allow_partial=self._allow_partial):
             if msg.log_time_ns < start_ns:
                 continue
             if should_stop():
@@ -158,18 +167,24 @@ def add_arguments(parser):
                         help="first wait up to S s until every topic has a subscriber")
     parser.add_argument("--clock-hz", type=float, default=40.0)
     parser.add_argument("--no-clock", action="store_true", help="do not publish /clock")
+    parser.add_argument("--allow-partial", action="store_true",
+                        help="play the intact chunks of a corrupt bag")
 
 
-def play(args, ros_args=()):
-    """Play per parsed ``args``; returns PlayStats. Raises BagError / ValueError /
-    ImportError on bad input."""
+def play(args, ros_args=(), *, warn):
+    """Play per parsed ``args``; returns PlayStats. The bag's problems go to
+    ``warn(line)`` before any node starts. Raises CorruptBagError for a corrupt
+    bag without ``args.allow_partial``, BagError / ValueError / ImportError on
+    bad input."""
     bag = Bag(args.bag)
+    for line in bag.check(allow_partial=args.allow_partial):
+        warn(line)
     stop = stop_on_signals()
     context, node, executor = start_node("fc_bag_player", ros_args)
     try:
         player = Player(node, bag, rate=args.rate, topics=args.topics,
                         start_offset_s=args.start_offset_s, clock=not args.no_clock,
-                        clock_hz=args.clock_hz)
+                        clock_hz=args.clock_hz, allow_partial=args.allow_partial)
         deadline = time.monotonic() + max(args.wait_for_subscribers_s, 0.0)
         while not stop and time.monotonic() < deadline and not player.subscribed():
             executor.spin_once(timeout_sec=0.05)
@@ -189,10 +204,11 @@ def main(argv=None):
     add_arguments(parser)
     args = parser.parse_args(remove_ros_args(["player"] + raw_argv)[1:])
     try:
-        stats = play(args, raw_argv)
+        stats = play(args, raw_argv,
+                     warn=lambda line: print(f"fc_bag.player: warning: {line}", file=sys.stderr))
     except (BagError, ValueError, ImportError, AttributeError) as err:
         print(f"fc_bag.player: error: {err}", file=sys.stderr)
-        return 2
+        return 1 if isinstance(err, CorruptBagError) else 2
     print(f"played {stats.messages} messages in {stats.wall_s:.3f} s "
           f"({stats.rate_msgs_per_s:.0f} msgs/s)")
     return 0

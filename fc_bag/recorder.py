@@ -1,26 +1,43 @@
 """Record ROS 2 topics into a rosbag2 MCAP bag (a thin node over ``BagWriter``).
 
     python -m fc_bag.recorder --out DIR (--topics /a:pkg/msg/T ... | --all)
-        [--duration-s S] [--compression zstd] [--use-sim-time] [--overwrite]
+        [--duration-s S] [--compression zstd] [--use-sim-time] [--overwrite | --append]
 
 Messages are taken serialized (``raw=True``) and written as received. The log
 time is the node clock at reception (sim time with ``--use-sim-time``, wall
 time otherwise); the publish time is the publisher's source timestamp.
 SIGINT and SIGTERM close the bag (footer, summary, final metadata.yaml);
 after SIGKILL at most ``flush_period_s`` (1 s) of messages is lost and
-``fc-bag recover`` rebuilds the rest. Exit status: 0 after a clean close,
-2 on bad arguments.
+``fc-bag recover`` rebuilds the rest. When the bag can no longer be written
+(a full disk above all) recording stops: the file is cut back to its last
+flush, and one line on stderr names the cause (``disk full (ENOSPC)``), the
+file, the messages kept and ``fc-bag recover``. Exit status: 0 after a clean
+close, 1 when a write failed, 2 on bad arguments or an ``--out`` that cannot
+be used (not empty without ``--overwrite``/``--append``, not a bag with
+``--append``).
+
+``--append`` continues the bag in ``--out`` (what a respawned recorder does,
+``fc-run --respawn``): the existing files are kept, a last file cut by a kill
+is first rebuilt as ``fc-bag recover`` does (the original kept as
+``<file>.bak``), and the recording goes into the bag's next file,
+``<bag>_<n>.mcap``; ``metadata.yaml`` lists every file with totals over all
+(``fc_bag.recover.open_append``). Without a bag in ``--out`` it starts a new
+one. A transient-local publisher sends its history again to a
+transient-local subscription of the new recorder, so those messages are in
+the bag twice, once in each file (the reader keeps both).
 
 QoS: ``/parameter_events`` uses rclpy's parameter-events profile (reliable,
 depth 1000) and ``/clock`` best effort (matches any clock publisher); other
 topics adapt to the publishers present when subscribing, like rosbag2
-(reliable only if every publisher is, transient-local likewise), and default
-to reliable/volatile when none is known yet.
+(reliable only if every publisher is, transient-local likewise). A topic of
+``--topics`` with no publisher known yet is subscribed once the graph shows
+one (checked every ``discovery_period_s``), so that its QoS is known: a
+transient-local history reaches a recorder that starts after its publisher.
+With ``--all`` topics are subscribed as they are discovered.
 
 A topic enters the bag (its channel, with ``offered_qos_profiles``) once it
 has a publisher: at subscription if one is known, else when the graph shows
-one (checked every ``discovery_period_s``) or its first message arrives,
-whichever comes first. The channel then carries the QoS of the publishers
+one or its first message arrives, whichever comes first. The channel then carries the QoS of the publishers
 seen at that moment, as rosbag2 records them. A topic never published is not
 in the bag.
 """
@@ -36,6 +53,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.utilities import remove_ros_args
 
 from fc_bag import metadata as md
+from fc_bag.fsio import WriteError
+from fc_bag.reader import BagError
+from fc_bag.recover import open_append
 from fc_bag.ros_glue import import_type, profile_to_dict, start_node, stop_node, stop_on_signals
 from fc_bag.writer import BagWriter
 
@@ -73,6 +93,7 @@ class Recorder:
         self._writer = writer
         self._subscriptions = {}
         self._unpublished = {}  # name -> type: subscribed, not in the bag until a publisher shows
+        self._deferred = {}  # name -> type: not subscribed until a publisher shows (its QoS unknown)
         self._record_all = topics is None
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         node.create_timer(flush_check_period_s, writer.maybe_flush, clock=steady)
@@ -99,6 +120,10 @@ class Recorder:
         that now have a publisher into the bag."""
         if self._record_all:
             self.discover()
+        for name, type_name in list(self._deferred.items()):
+            if self._offered(name):
+                del self._deferred[name]
+                self._subscribe(name, type_name)
         for name in list(self._unpublished):
             offered = self._offered(name)
             if offered:
@@ -119,6 +144,11 @@ class Recorder:
             self._subscriptions[name] = None
             return
         offered = self._offered(name)
+        if not offered and name not in _FIXED_QOS:
+            # Subscribe once the publishers are known, with their QoS: a transient-local
+            # history (/throughput, /esc/state) then reaches a recorder started late or respawned.
+            self._deferred[name] = type_name
+            return
         self._unpublished[name] = type_name
         if offered:
             self._add_to_bag(name, offered)
@@ -154,9 +184,25 @@ def _arguments(argv):
     parser.add_argument("--duration-s", type=float, default=None, help="stop after this wall time")
     parser.add_argument("--compression", choices=["zstd"], default=None)
     parser.add_argument("--use-sim-time", action="store_true", help="log times from /clock")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing bag")
+    existing = parser.add_mutually_exclusive_group()
+    existing.add_argument("--overwrite", action="store_true", help="replace an existing bag")
+    existing.add_argument("--append", action="store_true",
+                          help="continue the bag in --out with its next file (a new bag if none)")
     parser.add_argument("--flush-period-s", type=float, default=1.0)
     return parser.parse_args(argv)
+
+
+def _record(node, executor, writer, topics, should_stop):
+    """Record ``topics`` into ``writer`` until ``should_stop()``; the bag is closed on the
+    way out, whatever happens. Raises fsio.WriteError when the bag could not be written."""
+    try:
+        Recorder(node, writer, topics)
+        while not should_stop():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        writer.close()
 
 
 def main(argv=None):
@@ -165,23 +211,25 @@ def main(argv=None):
     args = _arguments(remove_ros_args(["recorder"] + raw_argv)[1:])
     try:
         topics = None if args.all else parse_topics(args.topics)
-        writer = BagWriter(args.out, compression=args.compression, overwrite=args.overwrite,
-                           flush_period_s=args.flush_period_s)
-    except (ValueError, FileExistsError, OSError) as err:
+        options = {"compression": args.compression, "flush_period_s": args.flush_period_s}
+        writer = (open_append(args.out, **options) if args.append
+                  else BagWriter(args.out, overwrite=args.overwrite, **options))
+    except (ValueError, FileExistsError, OSError, BagError) as err:
         print(f"fc_bag.recorder: error: {err}", file=sys.stderr)
-        return 2
+        failed_write = isinstance(err, WriteError) or isinstance(err.__cause__, OSError)
+        return 1 if failed_write else 2  # a BagError of --append caused by a write counts too
     stop = stop_on_signals()
     context, node, executor = start_node("fc_bag_recorder", raw_argv,
                                          use_sim_time=args.use_sim_time)
     deadline = None if args.duration_s is None else time.monotonic() + args.duration_s
     try:
-        Recorder(node, writer, topics)
-        while not stop and context.ok() and (deadline is None or time.monotonic() < deadline):
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        _record(node, executor, writer, topics,
+                lambda: stop or not context.ok() or (deadline is not None
+                                                     and time.monotonic() >= deadline))
+    except WriteError as err:  # the writer has stopped and cut the file back to its last flush
+        print(f"fc_bag.recorder: error: {err}", file=sys.stderr)
+        return 1
     finally:
-        writer.close()
         stop_node(context, node, executor)
     print(f"recorded {writer.message_count} messages to {writer.bag_dir}")
     return 0

@@ -28,6 +28,12 @@ FREE = -1
 """Occupancy value of a cell holding no pod."""
 
 
+class PlannerUnavailable(Exception):
+    """The planner cannot be reached (it stopped answering for longer than the
+    caller accepts). Unlike a failed plan, the floor cannot go on without it:
+    the simulator lets this through and the run stops, naming the planner."""
+
+
 class ActionType(enum.IntEnum):
     """Atomic action kinds; values match ``msgs_schema/msg/DigoutAction``."""
 

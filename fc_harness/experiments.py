@@ -22,7 +22,9 @@ Tuning ranges are each map's (its ``tuning:`` section, docs/esc.md "Tuning
 ranges"). Initial dig costs are normalised on the map's gamma range, as in
 the paper: the default is 0.4 of it (8 on the old global [0, 20]); the
 gamma table's levels 0.4-0.9 and the transfer grid's 0.2-0.8 likewise.
-``--sim KEY=VALUE`` (repeatable) sets any other ``SimConfig`` field in every run.
+``--sim KEY=VALUE`` (repeatable) sets any other ``SimConfig`` field in every
+run, ``--esc KEY=VALUE`` any ``EscSettings`` field (the law's settings) in
+every ESC run, e.g. ``rq3 --robots 300 --esc adaptive_dither=true``.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from esc_tuner_node.throughput import interval_throughput
-from fc_harness.inprocess import RunSpec, parse_sim_overrides, run
+from fc_harness.inprocess import RunSpec, parse_esc_overrides, parse_sim_overrides, run
 from fc_harness.summary import write_summary
 from fc_sim_node.floor import Floor, FloorError, load_floor
 
@@ -162,7 +164,7 @@ def exp_rq1_rq2(a: argparse.Namespace, out: Path, which: str) -> None:
     from esc_tuner_node import analysis
 
     spec = RunSpec(map=a.map or "MAP1", robots=a.robots[0] if a.robots else 300, hours=a.hours, seed=a.seed0,
-                   tuned=(a.param,), gamma0=a.gamma0, rho0=a.rho0, sim=a.sim)
+                   tuned=(a.param,), gamma0=a.gamma0, rho0=a.rho0, sim=a.sim, esc=a.esc)
     summary = run_all({f"{which}_esc_{a.param}": spec}, out, 1)[f"{which}_esc_{a.param}"]
     write_summary(summary, out / "summary.json")
     code = analysis.main([which, str(out), "--param", a.param, "--out", str(out / f"{which}.png")])
@@ -176,9 +178,11 @@ def exp_rq3(a: argparse.Namespace, out: Path) -> None:
     for n in robots:
         for rho0 in (1.0, 2.0, 3.0):
             for seed in range(a.seed0, a.seed0 + a.seeds):
-                base = RunSpec(map=a.map or "MAP1", robots=n, hours=a.hours, seed=seed, rho0=rho0, sim=a.sim)
-                for policy in ("fixed", "esc"):
-                    specs[f"rq3_r{n}_rho{rho0:g}_s{seed}_{policy}"] = replace(base, policy=policy)
+                base = RunSpec(map=a.map or "MAP1", robots=n, hours=a.hours, seed=seed, rho0=rho0, sim=a.sim, esc=a.esc)
+                specs[f"rq3_r{n}_rho{rho0:g}_s{seed}_esc"] = base
+                # A fixed run is the same whatever the law's settings: its spec leaves --esc out,
+                # so the fixed runs of an rq3 study can be copied into one with --esc and reused.
+                specs[f"rq3_r{n}_rho{rho0:g}_s{seed}_fixed"] = replace(base, policy="fixed", esc={})
     res = run_all(specs, out, a.jobs)
     t_from = a.hours * 3600.0 - 7200.0
     rows, data = [], []
@@ -230,7 +234,7 @@ def exp_gamma(a: argparse.Namespace, out: Path) -> None:
     for g in levels:
         for seed in seeds:
             base = RunSpec(map=map_name, robots=robots, hours=a.hours, seed=seed, gamma0=gamma_at(map_name, g),
-                           rho0=3.0, tuned=("gamma", "rho"), sim=a.sim)
+                           rho0=3.0, tuned=("gamma", "rho"), sim=a.sim, esc=a.esc)
             for policy in ("fixed", "esc"):
                 specs[f"table1_g{g:g}_s{seed}_{policy}"] = replace(base, policy=policy)
     res = run_all(specs, out, a.jobs)
@@ -292,7 +296,7 @@ def exp_optimum(a: argparse.Namespace, out: Path) -> None:
             for s in seeds:
                 # fixed policy; gamma is not tuned, so levels beyond its range are allowed
                 spec = RunSpec(map=map_name, robots=n0, hours=a.hours, seed=s, gamma0=g, policy="fixed",
-                               tuned=("rho",), sim=a.sim)
+                               tuned=("rho",), sim=a.sim, esc=a.esc)
                 specs[f"opt_c{c}_g{g:g}_s{s}"] = replace(spec, **over)
     res = run_all(specs, out, a.jobs)
     rows, data = [], []
@@ -343,7 +347,7 @@ def exp_transfer(a: argparse.Namespace, out: Path) -> None:
     seeds = range(a.seed0, a.seed0 + a.seeds)
     grid = [(rho, g) for rho in (1.0, 2.0, 3.0, 4.0) for g in (0.2, 0.4, 0.6, 0.8)]
     train = {f"train_rho{r:g}_gn{g:g}_s{s}": RunSpec(robots=300, hours=a.hours, seed=s, rho0=r,
-                                                     gamma0=gamma_at("MAP1", g), policy="fixed", sim=a.sim)
+                                                     gamma0=gamma_at("MAP1", g), policy="fixed", sim=a.sim, esc=a.esc)
              for r, g in grid for s in seeds}
     res = run_all(train, out, a.jobs)
     score = {(r, g): np.mean([rate(res[f"train_rho{r:g}_gn{g:g}_s{s}"], 600.0) for s in seeds]) for r, g in grid}
@@ -366,7 +370,7 @@ def exp_transfer(a: argparse.Namespace, out: Path) -> None:
                       flush=True)
             for s in seeds:
                 base = RunSpec(map=m, robots=n, hours=a.hours, seed=s + 100, rho0=best_rho, gamma0=gamma0,
-                               sim=a.sim)
+                               sim=a.sim, esc=a.esc)
                 for policy in ("fixed", "esc"):
                     test[f"test_{m}_r{n}_s{s + 100}_{policy}"] = replace(base, policy=policy)
     res = run_all(test, out, a.jobs)
@@ -394,7 +398,7 @@ def exp_rq4(a: argparse.Namespace, out: Path) -> None:
     specs = {}
     for seed in range(a.seed0, a.seed0 + a.seeds):
         base = RunSpec(map=a.map or "MAP2", robots=robots, hours=a.hours, seed=seed, rho0=3.0,
-                       events=rq4_events(0.5), sim=a.sim)
+                       events=rq4_events(0.5), sim=a.sim, esc=a.esc)
         for policy in ("fixed", "esc"):
             specs[f"rq4_s{seed}_{policy}"] = replace(base, policy=policy)
     res = run_all(specs, out, a.jobs)
@@ -450,11 +454,14 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="runs at a time")
     ap.add_argument("--sim", action="append", default=[], metavar="KEY=VALUE",
                     help="SimConfig field for every run, JSON value (repeatable), e.g. --sim unladen_in_lanes=false")
+    ap.add_argument("--esc", action="append", default=[], metavar="KEY=VALUE",
+                    help="EscSettings field for every run, JSON value (repeatable), e.g. --esc adaptive_dither=true")
     a = ap.parse_args(argv)
     if a.hours <= 0 or a.seeds < 1:
         ap.error("--hours must be > 0 and --seeds >= 1")
     try:
         a.sim = parse_sim_overrides(a.sim, _floor(a.map or "MAP1"))
+        a.esc = parse_esc_overrides(a.esc)
     except (FloorError, ValueError) as err:
         ap.error(str(err))
     a.out.mkdir(parents=True, exist_ok=True)

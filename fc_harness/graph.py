@@ -5,17 +5,22 @@ with its output in ``<logs>/<name>.log``, on the DDS domain of the environment
 the graph is given (one isolated domain per run, loopback-only discovery).
 ``-P``: a node imports what this interpreter imports (site-packages, or
 PYTHONPATH), never a checkout that happens to be the working directory.
+
+Each node runs in a session of its own (a terminal's Ctrl-C reaches only the
+harness, which stops the nodes in order) and, on Linux, gets SIGTERM when the
+harness dies, however it dies (``PR_SET_PDEATHSIG``): no node outlives it.
 """
 
 from __future__ import annotations
 
+import ctypes
 import os
 import random
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,6 +36,20 @@ def isolated_env(domain_id: int | None = None) -> dict[str, str]:
     env.pop("ROS_LOCALHOST_ONLY", None)
     env["PYTHONUNBUFFERED"] = "1"
     return env
+
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """In the child before exec: SIGTERM when the parent dies (Linux), and
+    exit at once if it already has (the race between fork and prctl)."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):  # not Linux: the harness's own stop still applies
+        return
+    if os.getppid() != parent_pid:
+        os._exit(1)
 
 
 def ros_value(value) -> str:
@@ -54,11 +73,13 @@ class NodeProcess:
     module: str
     params: Mapping[str, object] = field(default_factory=dict)
     extra_args: tuple[str, ...] = ()
+    respawn_args: tuple[str, ...] = ()  # added when it is started again (the recorder's --append)
     proc: subprocess.Popen | None = None
     log_path: Path | None = None
+    respawns: int = 0
 
     def command(self) -> list[str]:
-        cmd = [sys.executable, "-P", "-m", self.module, *self.extra_args]
+        cmd = [sys.executable, "-P", "-m", self.module, *self.extra_args, *(self.respawn_args if self.respawns else ())]
         if self.params:
             cmd.append("--ros-args")
             for key, value in self.params.items():
@@ -67,23 +88,32 @@ class NodeProcess:
 
     def start(self, env: Mapping[str, str], log_dir: Path) -> None:
         self.log_path = log_dir / f"{self.name}.log"
-        log = open(self.log_path, "wb")
+        log = open(self.log_path, "ab" if self.respawns else "wb")  # a respawn's log follows the last one's
+        if self.respawns:
+            log.write(f"--- fc-run: respawn {self.respawns} ---\n".encode())
+            log.flush()
+        parent = os.getpid()
         self.proc = subprocess.Popen(self.command(), env=dict(env), stdout=log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, start_new_session=True)
+                                     stdin=subprocess.DEVNULL, start_new_session=True,
+                                     preexec_fn=lambda: _die_with_parent(parent))
         log.close()
 
     def returncode(self) -> int | None:
         return None if self.proc is None else self.proc.poll()
 
     def stop(self, timeout_s: float = 10.0) -> int | None:
-        """SIGINT, then SIGKILL after ``timeout_s``; returns the exit code."""
+        """SIGINT, then SIGKILL of its whole process group after ``timeout_s``
+        (a frozen node, or one that ignores SIGINT); returns the exit code."""
         if self.proc is None or self.proc.poll() is not None:
             return self.returncode()
         self.proc.send_signal(signal.SIGINT)
         try:
             return self.proc.wait(timeout_s)
         except subprocess.TimeoutExpired:
-            self.proc.kill()
+            try:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
             return self.proc.wait()
 
     def log_tail(self, lines: int = 15) -> str:
@@ -98,32 +128,61 @@ class NodeDied(Exception):
 
     def __init__(self, node: NodeProcess):
         code = node.returncode()
+        how = "exited with code 0 before the end of the run" if code == 0 else f"exited with code {code}"
         super().__init__(
-            f"{node.name} exited with code {code} (log: {node.log_path})\n"
+            f"{node.name} {how} (log: {node.log_path})\n"
             + "\n".join(f"  | {line}" for line in node.log_tail().splitlines()))
         self.node = node
 
 
-class Graph:
-    """The processes of one run, started in order and stopped in reverse."""
+@dataclass(frozen=True)
+class Respawn:
+    """Restart a node that exits, after ``delay_s``, at most ``max_respawns``
+    times (like launch_ros's ``respawn``, ``respawn_delay``, ``respawn_max_retries``).
+    A node that refused to start (exit 2: bad parameters, a map or checkpoint
+    it cannot read) is not restarted: it would refuse again."""
 
-    def __init__(self, nodes: list[NodeProcess], env: Mapping[str, str], log_dir: Path):
+    delay_s: float = 1.0
+    max_respawns: int = 3
+
+
+class Graph:
+    """The processes of one run, started in order and stopped in reverse.
+
+    ``respawn`` maps node names to their :class:`Respawn` policy; a node
+    without one ends the run when it exits."""
+
+    def __init__(self, nodes: list[NodeProcess], env: Mapping[str, str], log_dir: Path,
+                 respawn: Mapping[str, Respawn] | None = None):
         self.nodes = nodes
         self.env = env
         self.log_dir = log_dir
+        self.respawn = dict(respawn or {})
 
     def start(self) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         for node in self.nodes:
             node.start(self.env, self.log_dir)
 
-    def check(self, finished: set[str] = frozenset()) -> None:
-        """Raise NodeDied for a node that exited, unless it is in ``finished``
-        and exited with 0."""
+    def check(self, finished: set[str] = frozenset(),
+              params_for: Callable[[str], Mapping[str, object]] | None = None) -> None:
+        """Restart a node that exited if its policy allows (with the parameters
+        ``params_for(name)`` on top of its own: the values the tuner last set
+        on it), else raise NodeDied; a node in ``finished`` may exit with 0."""
         for node in self.nodes:
             code = node.returncode()
-            if code is not None and not (node.name in finished and code == 0):
+            if code is None or (node.name in finished and code == 0):
+                continue
+            policy = self.respawn.get(node.name)
+            if policy is None or code == 2 or node.respawns >= policy.max_respawns:
                 raise NodeDied(node)
+            node.respawns += 1
+            print(f"fc-run: {node.name} exited with code {code}; respawning it in {policy.delay_s:g} s "
+                  f"({node.respawns} of {policy.max_respawns})", file=sys.stderr, flush=True)
+            time.sleep(policy.delay_s)
+            if params_for is not None:
+                node.params = {**node.params, **params_for(node.name)}
+            node.start(self.env, self.log_dir)
 
     def stop(self) -> dict[str, int | None]:
         return {node.name: node.stop() for node in reversed(self.nodes)}

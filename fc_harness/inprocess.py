@@ -80,21 +80,46 @@ def check_sim_overrides(sim: Mapping[str, Any], floor: Floor | None = None) -> d
     return out
 
 
-def parse_sim_overrides(pairs: Sequence[str], floor: Floor | None = None) -> dict[str, Any]:
-    """``--sim KEY=VALUE`` options to SimConfig overrides: values are JSON
-    (``true``, ``3``, ``0.5``, ``"name"``), or a plain string when not JSON.
-    Checked by :func:`check_sim_overrides`; raises ValueError naming the key."""
+def _pairs(flag: str, pairs: Sequence[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` options as a dict: values are JSON (``true``, ``3``,
+    ``0.5``, ``"name"``), or a plain string when not JSON."""
     out: dict[str, Any] = {}
     for pair in pairs:
         key, sep, text = pair.partition("=")
         key = key.strip()
         if not sep or not key:
-            raise ValueError(f"--sim takes KEY=VALUE, got {pair!r}")
+            raise ValueError(f"{flag} takes KEY=VALUE, got {pair!r}")
         try:
             out[key] = json.loads(text)
         except json.JSONDecodeError:
             out[key] = text
-    return check_sim_overrides(out, floor)
+    return out
+
+
+def parse_sim_overrides(pairs: Sequence[str], floor: Floor | None = None) -> dict[str, Any]:
+    """``--sim KEY=VALUE`` options to SimConfig overrides, checked by
+    :func:`check_sim_overrides`; raises ValueError naming the key."""
+    return check_sim_overrides(_pairs("--sim", pairs), floor)
+
+
+def parse_esc_overrides(pairs: Sequence[str]) -> dict[str, Any]:
+    """``--esc KEY=VALUE`` options to EscSettings overrides (``dt_s``, ``gain``,
+    ``adaptive_dither``, ...); ValueError naming the key for an unknown field
+    or a value EscSettings refuses."""
+    out = _pairs("--esc", pairs)
+    fields = {f.name: f for f in dataclasses.fields(EscSettings)}
+    for key, value in out.items():
+        if key not in fields:
+            raise ValueError(f"--esc {key}: no such EscSettings field; valid keys: {', '.join(sorted(fields))}")
+        default = fields[key].default
+        if isinstance(default, bool) != isinstance(value, bool) or (
+                isinstance(default, (int, float)) and not isinstance(value, (int, float))):
+            raise ValueError(f"--esc {key}: expects a value like {json.dumps(default)}, got {value!r}")
+    try:
+        EscSettings(**out)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"--esc: {err}") from None
+    return out
 
 
 def sim_config(robots: int, seed: int, rho: float, sim: Mapping[str, Any] = {}, events: Sequence = ()) -> SimConfig:
@@ -162,8 +187,11 @@ def window_row(r: WindowReport) -> dict:
     return row
 
 
-def run(spec: RunSpec, progress: Callable[[float, float], None] | None = None) -> dict:
-    """Run ``spec`` to its end and return its summary (summary.json's shape, no bag)."""
+def run(spec: RunSpec, progress: Callable[[float, float], None] | None = None,
+        on_update: Callable[[Simulation], None] | None = None) -> dict:
+    """Run ``spec`` to its end and return its summary (summary.json's shape, no bag).
+    ``progress(t, end)`` and ``on_update(sim)`` (e.g. ``Simulation.check_invariants``)
+    are called after each update."""
     floor = load_floor(spec.map)
     spec = spec.resolved(floor)
     assert spec.gamma0 is not None
@@ -197,7 +225,10 @@ def run(spec: RunSpec, progress: Callable[[float, float], None] | None = None) -
         if active and held:
             seeker.hold(t_next)
         elif active:
-            apply(seeker.update(t_next, y))
+            try:
+                apply(seeker.update(t_next, y))
+            except ValueError:  # the step would overflow: refused, the interval holds (as in the node)
+                seeker.hold(t_next)
         nominal = seeker.nominal_throughput
         updates.append({
             "t": t_next, "update_index": len(updates) + 1, "active": active, "throughput": y,
@@ -207,6 +238,8 @@ def run(spec: RunSpec, progress: Callable[[float, float], None] | None = None) -
                            for s in seeker.states()},
         })
         t_k = t_next
+        if on_update is not None:
+            on_update(sim)
         if progress is not None:
             progress(t_k, end_s)
     windows += [window_row(r) for r in sim.run_until(end_s)]

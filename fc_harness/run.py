@@ -10,19 +10,27 @@ given), shows progress, then writes into ``--out``:
 - ``throughput.png``, ``parameters.png``;
 - ``logs/<node>.log``.
 
-Exits 1 with a message naming the node when a node dies, 2 on bad arguments.
+Exits 0 when the simulator ran to the end; 1 with a message naming the node
+when a node dies or stops early, or when the run was incomplete for another
+reason (``summary.json`` then holds ``config.incomplete``); 2 on bad
+arguments; 128 + N when stopped by signal N (SIGINT, SIGTERM, SIGHUP: every
+node is stopped first, and partial results are kept).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import difflib
 import json
 import shutil
+import signal
 import sys
 import time
 from pathlib import Path
 
-from fc_harness.graph import Graph, NodeDied, NodeProcess, isolated_env
+from fc_bag.reader import BagError
+from fc_harness.graph import Graph, NodeDied, NodeProcess, Respawn, isolated_env
 from fc_ros.time import to_s
 
 TOPICS = {
@@ -35,6 +43,10 @@ TOPICS = {
     "/sim_summary": "std_msgs/msg/String",
     "/floor_markers": "visualization_msgs/msg/MarkerArray",
 }
+
+
+RESPAWNABLE = ("recorder", "planner_node", "fc_sim_node", "esc_tuner_node")
+"""The graph's processes, by the names ``--respawn`` takes."""
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -60,59 +72,103 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: random 1-200)")
     ap.add_argument("--esc", action="append", default=[], metavar="NAME=VALUE",
                     help="extra esc_tuner_node parameter, e.g. --esc gain=0.001 (repeatable)")
+    ap.add_argument("--sim", action="append", default=[], metavar="NAME=VALUE",
+                    help="extra fc_sim_node parameter, e.g. --sim planner_outage_s=60 (repeatable)")
+    ap.add_argument("--respawn", nargs="?", const=",".join(RESPAWNABLE), default="", metavar="NODES",
+                    help="restart these nodes when they die (comma-separated; alone: all of "
+                         f"{', '.join(RESPAWNABLE)}); the simulator then checkpoints at each sync point")
+    ap.add_argument("--respawn-delay-s", type=float, default=1.0, help="wait before a respawn")
+    ap.add_argument("--respawn-max", type=int, default=3, help="respawns per node")
     ap.add_argument("--timeout-s", type=float, default=3600.0, help="wall-time limit of the run")
     args = ap.parse_args(argv)
     if args.hours <= 0 or args.robots <= 0:
         ap.error("--hours and --robots must be positive")
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         ap.error("--domain-id must be in 0..232")
+    args.respawn = [n for n in args.respawn.split(",") if n]
+    if unknown := sorted(set(args.respawn) - set(RESPAWNABLE)):
+        ap.error(f"--respawn: no node {', '.join(unknown)} (nodes: {', '.join(RESPAWNABLE)})")
+    if args.respawn_delay_s < 0 or args.respawn_max < 1:
+        ap.error("--respawn-delay-s must be >= 0 and --respawn-max >= 1")
     return args
 
 
-def _esc_overrides(pairs: list[str]) -> dict:
+def node_overrides(flag: str, node: str, pairs: list[str], specs) -> dict:
+    """``NAME=VALUE`` pairs given to ``flag`` as parameters of ``node``, whose
+    declarations are ``specs`` (ParamSpec). ValueError for a name the node
+    does not declare (naming close matches) or a value of the wrong type: the
+    node would ignore the first and refuse the second at start-up."""
+    by_name = {s.name: s for s in specs}
     out = {}
     for pair in pairs:
         name, sep, text = pair.partition("=")
         if not sep:
-            raise SystemExit(f"fc-run: --esc takes NAME=VALUE, got {pair!r}")
-        value = json.loads(text) if text not in ("true", "false") else text == "true"
-        if name.endswith((".lower", ".upper", ".initial", ".omega")) and type(value) is int:
-            value = float(value)  # declared as doubles: an integer would be refused at start-up
-        out[name] = value
+            raise ValueError(f"{flag} takes NAME=VALUE, got {pair!r}")
+        spec = by_name.get(name)
+        if spec is None:
+            close = difflib.get_close_matches(name, by_name, n=3)
+            raise ValueError(f"{flag} {name}: {node} has no such parameter"
+                             + (f" (did you mean {', '.join(close)}?)" if close else ""))
+        out[name] = _typed(f"{flag} {name}={text}", text, spec.default)
     return out
 
 
-def map_ranges(map_name: str) -> dict[str, tuple[float, float]]:
-    """The tuning ranges of the built-in parameters on ``map_name``: the map's
-    ``tuning:`` section where given, the global defaults otherwise (also when
-    the map does not load: the simulator then refuses it, naming the field)."""
+def _typed(what: str, text: str, default):
+    """``text`` (JSON, or a bare string) as a value of ``default``'s type; an
+    int is accepted for a float. ValueError naming ``what`` otherwise."""
+    if isinstance(default, str):
+        return text
+    try:
+        value = json.loads(text)
+    except ValueError:
+        value = text
+    kind = type(default)
+    if kind is float and type(value) is int:
+        return float(value)
+    if type(value) is not kind:
+        raise ValueError(f"{what}: expected {kind.__name__} (like {json.dumps(default)})")
+    return value
+
+
+def map_facts(map_name: str) -> tuple[dict[str, tuple[float, float]], float]:
+    """What the tuner needs of ``map_name``: the tuning ranges of the built-in
+    parameters (the map's ``tuning:`` section where given, the global defaults
+    otherwise) and the stations' pick capacity per hour (windows beyond it are
+    refused). A map that does not load gives the defaults and 0 (no check):
+    the simulator then refuses it, naming the field."""
     from esc_tuner_node.tuned import builtin_ranges
     from fc_sim_node.floor import FloorError, load_floor
 
     try:
-        return builtin_ranges(load_floor(map_name).tuning_ranges)
+        floor = load_floor(map_name)
     except FloorError:
-        return builtin_ranges()
+        return builtin_ranges(), 0.0
+    return builtin_ranges(floor.tuning_ranges), float(floor.pick_capacity)
 
 
 def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
     """The graph's nodes and the run's config. The tuner gets the map's tuning
     ranges as ``<name>.lower``/``.upper`` (``--esc`` overrides them). Raises
-    ValueError when an initial value lies outside its tuned range."""
+    ValueError when an initial value lies outside its tuned range, or for a
+    bad ``--esc``/``--sim`` name or value."""
+    from esc_tuner_node.node import PARAMS as ESC_PARAMS
+    from esc_tuner_node.node import tuned_specs
     from esc_tuner_node.tuned import BUILTIN, builtin_parameters, default_initial
+    from fc_sim_node.node import PARAMS as SIM_PARAMS
 
     tuned = [t for t in args.tuned.split(",") if t]
-    ranges = map_ranges(args.map)
+    ranges, capacity = map_facts(args.map)
     gamma0 = default_initial("gamma", ranges) if args.gamma is None else args.gamma
     esc_params = {"active": args.policy == "esc", "tuned": tuned, "state_file": str(out / "esc_state.json"),
-                  "use_sim_time": True}
+                  "use_sim_time": True, "pick_capacity": capacity}
     initial = {"gamma": gamma0, "rho": args.rho}
     for name in tuned:
         if name in BUILTIN:
             esc_params[f"{name}.lower"], esc_params[f"{name}.upper"] = ranges[name]
         if name in initial:
             esc_params[f"{name}.initial"] = float(initial[name])
-    esc_params.update(_esc_overrides(args.esc))
+    esc_specs = [*ESC_PARAMS, *(s for n in tuned for s in tuned_specs(n, len(tuned)))]
+    esc_params.update(node_overrides("--esc", "esc_tuner_node", args.esc, esc_specs))
     builtin = [n for n in tuned if n in BUILTIN]
     try:  # what the tuner will check at start-up, said before anything starts
         builtin_parameters(builtin, {n: esc_params.get(f"{n}.initial") for n in builtin},
@@ -126,10 +182,14 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
         "logout_fraction": args.logout_fraction, "logout_time_s": args.logout_time_s,
         "floor_view_period_s": args.floor_view_s,
     }
+    if "fc_sim_node" in args.respawn:
+        sim_params["checkpoint_file"] = str(out / "sim_checkpoint.bin")
+    sim_params.update(node_overrides("--sim", "fc_sim_node", args.sim, SIM_PARAMS))
     nodes = [
         NodeProcess("recorder", "fc_bag.recorder",
                     extra_args=("--out", str(out / "bag"), "--use-sim-time", "--topics",
-                                *(f"{name}:{t}" for name, t in TOPICS.items()))),
+                                *(f"{name}:{t}" for name, t in TOPICS.items())),
+                    respawn_args=("--append",)),
         NodeProcess("planner_node", "planner_node.node", {"gamma": gamma0}),
         NodeProcess("fc_sim_node", "fc_sim_node.node", sim_params),
         NodeProcess("esc_tuner_node", "esc_tuner_node.node", esc_params),
@@ -137,8 +197,9 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
     config = {"policy": args.policy, "map": args.map, "robots": args.robots, "hours": args.hours,
               "seed": args.seed, "rho0": args.rho, "gamma0": gamma0, "tuned": tuned, "rtf": args.rtf,
               "logout_fraction": args.logout_fraction, "esc": esc_params, "sim": sim_params,
-              "warmup_s": float(esc_params.get("warmup_s", 600.0))}
-    return Graph(nodes, isolated_env(args.domain_id), out / "logs"), config
+              "warmup_s": float(esc_params.get("warmup_s", 600.0)), "respawn": args.respawn}
+    respawn = {name: Respawn(args.respawn_delay_s, args.respawn_max) for name in args.respawn}
+    return Graph(nodes, isolated_env(args.domain_id), out / "logs", respawn), config
 
 
 class Progress:
@@ -152,6 +213,7 @@ class Progress:
         self.t_s = 0.0
         self.rate = float("nan")
         self.params: dict[str, float] = {}
+        self._applied: dict[str, dict[str, float]] = {}  # node name -> {parameter: value the tuner applied}
         self._printed_wall_s = 0.0
         self._printed_t_s = -1.0
         node.create_subscription(Throughput, "/throughput", self._on_window, THROUGHPUT_QOS)
@@ -163,6 +225,13 @@ class Progress:
 
     def _on_state(self, msg) -> None:
         self.params = {p.name: p.applied_raw for p in msg.parameters}
+        for p in msg.parameters:
+            if p.set_ok:
+                self._applied.setdefault(p.node.lstrip("/"), {})[p.name] = p.applied_raw
+
+    def applied_on(self, node: str) -> dict[str, float]:
+        """The values the tuner last applied on ``node`` (a respawned node starts with them)."""
+        return dict(self._applied.get(node, {}))
 
     def show(self, wall_s: float, force: bool = False) -> None:
         if self._printed_t_s == self.t_s or (not force and wall_s - self._printed_wall_s < 5.0):
@@ -174,16 +243,89 @@ class Progress:
               f"throughput {self.rate:7.1f}/h  {params}  wall {wall_s:5.1f} s", flush=True)
 
 
-def run_graph(graph: Graph, total_s: float, timeout_s: float) -> float:
-    """Start the graph, follow it until the simulator ends, stop it. Returns wall seconds."""
+GRAPH_NODES = ("fc_bag_recorder", "planner_node", "fc_sim_node", "esc_tuner_node")
+GRAPH_TOPICS = ("/throughput", "/esc/state", "/station_status")
+"""The node names a run starts and topics it publishes; a domain where any of them is seen is taken."""
+
+
+def graph_on_domain(domain_id: int, wait_s: float = 3.0) -> list[str]:
+    """What of another run is on ``domain_id`` (loopback discovery): the nodes
+    of :data:`GRAPH_NODES` and the graph's topics with a publisher, looked
+    for during ``wait_s`` (topics are discovered at once, node names can take
+    seconds on a loaded machine)."""
     import os
 
     import rclpy
     from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node("fc_run_domain_check", context=ctx, start_parameter_services=False,
+                                 enable_rosout=False)
+        deadline = time.monotonic() + wait_s
+        while True:
+            found = sorted(set(node.get_node_names()) & set(GRAPH_NODES))
+            found += [t for t in GRAPH_TOPICS if node.get_publishers_info_by_topic(t)]
+            if found or time.monotonic() > deadline:
+                node.destroy_node()
+                return found
+            time.sleep(0.1)
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def claim_domain(graph: Graph, chosen: bool, tries: int = 5) -> None:
+    """Make sure no other run's nodes share ``graph``'s domain: refuse
+    (ValueError) when the domain was ``chosen`` by the user, else move the
+    graph to another random domain, saying so."""
+    for _ in range(tries):
+        domain = int(graph.env["ROS_DOMAIN_ID"])
+        found = graph_on_domain(domain)
+        if not found:
+            return
+        if chosen:
+            raise ValueError(f"ROS_DOMAIN_ID={domain} already runs {', '.join(found)} (another run?); "
+                             "pick another --domain-id, or leave it out for a free one")
+        graph.env = isolated_env()
+        print(f"fc-run: ROS_DOMAIN_ID={domain} already runs {', '.join(found)}; "
+              f"trying ROS_DOMAIN_ID={graph.env['ROS_DOMAIN_ID']}", file=sys.stderr, flush=True)
+    raise ValueError(f"no free ROS_DOMAIN_ID found in {tries} tries")
+
+
+class Stopped(Exception):
+    """fc-run got a stop signal (SIGINT, SIGTERM or SIGHUP)."""
+
+    def __init__(self, signum: int):
+        super().__init__(f"{signal.Signals(signum).name} received")
+        self.signum = signum
+
+
+def _raise_stopped(signum, _frame) -> None:
+    raise Stopped(signum)
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def run_graph(graph: Graph, total_s: float, timeout_s: float) -> float:
+    """Start the graph, follow it until the simulator ends, stop it. Returns wall seconds.
+
+    Raises NodeDied, TimeoutError, or Stopped on a stop signal; every node
+    is stopped before any of them propagates."""
+    import os
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
 
     os.environ.update({k: graph.env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     ctx = Context()
-    rclpy.init(context=ctx)
+    # The stop signals are this module's (Stopped), not rclpy's, so that the
+    # nodes are stopped in order whatever the signal.
+    rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("fc_run_progress", context=ctx)
     executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
@@ -191,16 +333,19 @@ def run_graph(graph: Graph, total_s: float, timeout_s: float) -> float:
     t0 = time.monotonic()
     try:
         graph.start()
-        while graph.nodes[2].returncode() is None:
-            graph.check()
+        sim = next(n for n in graph.nodes if n.name == "fc_sim_node")
+        while True:
+            graph.check(finished={"fc_sim_node"}, params_for=progress.applied_on)
+            if sim.returncode() == 0:
+                break
             executor.spin_once(timeout_sec=0.1)
             progress.show(time.monotonic() - t0)
             if time.monotonic() - t0 > timeout_s:
                 raise TimeoutError(f"the run took longer than {timeout_s:g} s wall time")
-        graph.check(finished={"fc_sim_node"})
         progress.show(time.monotonic() - t0, force=True)
     finally:
-        codes = graph.stop()
+        with _signals_held():
+            codes = graph.stop()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
     if codes.get("recorder") not in (0, None):
@@ -208,11 +353,40 @@ def run_graph(graph: Graph, total_s: float, timeout_s: float) -> float:
     return time.monotonic() - t0
 
 
+@contextlib.contextmanager
+def _signals_held(reraise: bool = True):
+    """Within: the stop signals are held off (a second Ctrl-C does not cut the
+    nodes' orderly stop short); with ``reraise``, the last one is raised on
+    leaving."""
+    pending: list[int] = []
+    saved = {s: signal.signal(s, lambda n, _f: pending.append(n)) for s in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for s, handler in saved.items():
+            signal.signal(s, handler)
+    if pending and reraise:
+        raise Stopped(pending[-1])
+
+
 def main(argv=None) -> int:
+    saved = {s: signal.signal(s, _raise_stopped) for s in STOP_SIGNALS}
+    try:
+        return _main(argv)
+    except Stopped as err:  # before the graph started: nothing to stop
+        print(f"fc-run: stopped: {err}", file=sys.stderr)
+        return 128 + err.signum
+    finally:
+        for s, handler in saved.items():
+            signal.signal(s, handler)
+
+
+def _main(argv) -> int:
     args = parse_args(argv)
     out: Path = args.out
     try:
         graph, config = build_graph(args, out)
+        claim_domain(graph, chosen=args.domain_id is not None)
     except ValueError as err:
         print(f"fc-run: error: {err}", file=sys.stderr)
         return 2
@@ -227,25 +401,43 @@ def main(argv=None) -> int:
     t0 = time.monotonic()
     try:
         wall_s = run_graph(graph, args.hours * 3600.0, args.timeout_s)
-    except (NodeDied, TimeoutError, KeyboardInterrupt) as err:
-        reason = str(err).splitlines()[0] if str(err) else "interrupted"
+    except (NodeDied, TimeoutError, Stopped) as err:
+        reason = str(err).splitlines()[0]
         print(f"fc-run: error: {err}" if isinstance(err, NodeDied) else f"fc-run: stopped: {reason}",
               file=sys.stderr)
         config.update(wall_s=time.monotonic() - t0, incomplete=reason)
-        try:
-            write_results(out, config)
-            print(f"fc-run: partial results of the run so far in {out}", file=sys.stderr)
-        except Exception as exc:  # noqa: BLE001 - the run already failed; say why nothing was kept
-            print(f"fc-run: no partial results: {exc}", file=sys.stderr)
-        return 1
+        with _signals_held(reraise=False):
+            _keep_partial(out, config)
+        return 128 + err.signum if isinstance(err, Stopped) else 1
     config["wall_s"] = wall_s
-    summary, plots = write_results(out, config)
+    try:
+        summary, plots = write_results(out, config)
+    except (OSError, BagError) as err:  # a full disk, a corrupt bag: the message names it
+        print(f"fc-run: error: {err}", file=sys.stderr)
+        return 1
+    for problem in summary["bag"].get("problems", []):
+        print(f"fc-run: warning: bag: {problem}", file=sys.stderr)
+    if not summary["sim"] or summary["totals"]["sim_hours"] < args.hours - 1e-9:
+        reason = f"the simulator ended at {summary['totals']['sim_hours']:g} of {args.hours:g} sim h"
+        print(f"fc-run: error: run incomplete: {reason}", file=sys.stderr)
+        config["incomplete"] = reason
+        _keep_partial(out, config)
+        return 1
     t = summary["totals"]
     rate = t["rate_per_hour_after_warmup"]
     print(f"fc-run: done in {wall_s:.1f} s wall: {t['completed']} retrievals in {t['sim_hours']:.2f} sim h"
           + (f", {rate:.1f}/h after warm-up" if rate is not None else ""), flush=True)
     print(f"fc-run: wrote {out / 'bag'}, {out / 'summary.json'}, " + ", ".join(str(p) for p in plots))
     return 0
+
+
+def _keep_partial(out: Path, config: dict) -> None:
+    """The summary and plots of a run that did not finish, marked ``incomplete``."""
+    try:
+        write_results(out, config)
+        print(f"fc-run: partial results of the run so far in {out}", file=sys.stderr)
+    except Exception as exc:  # noqa: BLE001 - the run already failed; say why nothing was kept
+        print(f"fc-run: no partial results: {exc}", file=sys.stderr)
 
 
 def write_results(out: Path, config: dict) -> tuple[dict, list[Path]]:

@@ -9,11 +9,18 @@ Shape (the analysis commands read exactly this)::
                                             "high_passed", "demodulated", "gradient", "set_ok"}}}],
      "sim": {...the simulator's own end-of-run totals...},
      "totals": {...},
-     "bag": {"path", "topics": {topic: count}, "complete"}}
+     "bag": {"path", "topics": {topic: count}, "complete", "problems": [line, ...]}}
 
-Floats that are NaN become null, so the file is standard JSON. Only
+A window or an update recorded twice (a respawned node sends again what it
+sent before it died) is kept once, its first copy. Floats that are NaN become null, so the file is standard JSON. Only
 :func:`build_summary` needs ROS (rclpy's deserialization, imported when
 called); the in-process mode uses the rest without it.
+
+A summary is never built from damaged data: the bag's CRCs are all checked
+and a corrupt bag is refused. An incomplete bag (a crash, a full disk) gives
+the summary of its readable part, ``complete`` false and the reason in
+``problems``. :func:`write_summary` writes atomically, so ``summary.json`` is
+the old file or the new one, never a part.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ import math
 from pathlib import Path
 
 from esc_tuner_node.throughput import interval_throughput
+from fc_bag.fsio import write_atomic
 from fc_bag.reader import Bag
 from fc_ros.time import to_s
 
@@ -79,10 +87,16 @@ def totals(windows: list[dict], warmup_s: float) -> dict:
 
 
 def build_summary(bag_dir: Path, config: dict) -> dict:
-    """Read the bag of a run and return its summary (see the module docstring)."""
+    """Read the bag of a run and return its summary (see the module docstring).
+
+    Raises ``fc_bag.reader.CorruptBagError`` (a BagError: one line naming the
+    file, the offset of each corrupt part and what is readable) for a corrupt
+    bag, BagError for a path that is not a bag.
+    """
     from rclpy.serialization import deserialize_message
 
     bag = Bag(bag_dir)
+    problems = bag.check()
     types = {name: message_type(t.type) for name, t in bag.info.topics.items()
              if name in ("/throughput", "/esc/state", "/sim_summary")}
     windows, updates, sim = [], [], {}
@@ -94,8 +108,10 @@ def build_summary(bag_dir: Path, config: dict) -> dict:
             updates.append(_esc_update(msg))
         else:
             sim = json.loads(msg.data)
-    windows.sort(key=lambda r: r["t_end"])
-    updates.sort(key=lambda u: u["t"])
+    # A respawned node sends again what it sent before it died (the simulator from its
+    # checkpoint, a transient-local history to a respawned recorder): keep each once.
+    windows = sorted({(r["t_start"], r["t_end"]): r for r in reversed(windows)}.values(), key=lambda r: r["t_end"])
+    updates = sorted({(u["t"], u["update_index"]): u for u in reversed(updates)}.values(), key=lambda u: u["t"])
     return clean({
         "config": config,
         "windows": windows,
@@ -103,9 +119,14 @@ def build_summary(bag_dir: Path, config: dict) -> dict:
         "sim": sim,
         "totals": totals(windows, config.get("warmup_s", 600.0)),
         "bag": {"path": str(bag_dir), "complete": bag.info.complete,
-                "topics": {name: t.message_count for name, t in bag.info.topics.items()}},
+                "topics": {name: t.message_count for name, t in bag.info.topics.items()},
+                "problems": problems},
     })
 
 
 def write_summary(summary: dict, path: Path) -> None:
-    path.write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
+    """Write ``summary`` as JSON to ``path``: a temporary file in the same directory,
+    fsync'ed, then ``os.replace``. Raises ``fc_bag.fsio.WriteError`` (an OSError whose
+    errno is ENOSPC for a full disk and whose message says ``disk full (ENOSPC)`` and
+    names the file) when it cannot be written; ``path`` is then as it was."""
+    write_atomic(path, json.dumps(summary, indent=1, allow_nan=False) + "\n")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import sys
 from collections.abc import Callable
 
@@ -10,6 +11,10 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
+from fc_ros.params import check_overrides
+
+_SOURCE_LOCATION = re.compile(r", at \S+:\d+")
+"""The C source locations rcl appends to its error messages."""
 WAKE_PERIOD_S = 0.25
 """Longest wait of ``spin_until_shutdown`` before it looks at the context again."""
 
@@ -37,13 +42,22 @@ def run_node(name: str, make: Callable[[], Node], spin: Callable[[Node], None] =
     """Run one node until Ctrl-C, SIGTERM or ``spin`` returns.
 
     Returns the process exit code: 0 on a normal end, 2 when the node refused
-    to start (the reason goes to stderr, one line, prefixed by ``name``).
+    to start (the reason goes to stderr, one line, prefixed by ``name``):
+    arguments rcl cannot parse (``-p gamma:=[1,``), a ``-p`` value of the
+    wrong type or out of range, a ``-p`` name the node does not declare
+    (:func:`fc_ros.params.check_overrides`, run once ``make`` has declared
+    everything), or a StartupError or ValueError from ``make``.
     """
-    rclpy.init(args=args)  # also turns SIGINT and SIGTERM into a clean shutdown
+    try:
+        rclpy.init(args=args)  # also turns SIGINT and SIGTERM into a clean shutdown
+    except RuntimeError as err:  # rclpy's RCLError: arguments it cannot parse
+        print(f"{name}: {_SOURCE_LOCATION.sub('', str(err))}", file=sys.stderr)
+        return 2
     node = None
     try:
         try:
             node = make()
+            check_overrides(node)
         except (ParameterException, StartupError, ValueError) as err:
             print(f"{name}: {err}", file=sys.stderr)
             return 2

@@ -12,10 +12,13 @@ two hooks:
   optional whole-set check.
 
 Parameters a node does not list (``use_sim_time``, ...) pass through.
+:func:`check_overrides`, once a node has declared everything, refuses start-up
+values (``-p``, params files) for names it never declared: rclpy ignores them.
 """
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -118,3 +121,25 @@ def declare(node: Node, specs: Sequence[ParamSpec], validate: Validator | None =
 def values(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
     """Current values of ``specs`` by name."""
     return {s.name: node.get_parameter(s.name).value for s in specs}
+
+
+def check_overrides(node: Node) -> None:
+    """Refuse start-up overrides (``-p name:=value``, params files) of parameters
+    ``node`` has not declared; call it once every parameter is declared.
+
+    rclpy keeps the overrides only in ``Node._parameter_overrides`` (where
+    ``declare_parameter`` looks them up) and otherwise ignores one no
+    declaration reads. The public way to see them,
+    ``automatically_declare_parameters_from_overrides=True``, would declare
+    each without its descriptor before :func:`declare` could. Raises
+    ValueError naming each unknown name with the declared names closest to it
+    (all declared names when none is close).
+    """
+    declared = node.list_parameters([], 0).names
+    unknown = sorted(name for name in node._parameter_overrides if not node.has_parameter(name))
+    if not unknown:
+        return
+    close = {name: difflib.get_close_matches(name, declared, n=3) for name in unknown}
+    hints = ", ".join(f"{name} (did you mean {' or '.join(close[name])}?)" if close[name] else name for name in unknown)
+    listing = "" if any(close.values()) else f"; {node.get_name()} declares {', '.join(sorted(declared))}"
+    raise ValueError(f"unknown parameter{'s' if len(unknown) > 1 else ''} {hints}{listing}")

@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, NamedTuple
 
-from fc_digout.plan import FREE, Action, ActionType, DigoutRequest, Plan, PlanStatus
+from fc_digout.plan import FREE, Action, ActionType, DigoutRequest, Plan, PlannerUnavailable, PlanStatus
 from fc_sim_node.events import EventKind
 from fc_sim_node.fleet import AWAITING_CELL, NO_POD, RobotState, StationGoal
 from fc_sim_node.storage import NOT_STORED
@@ -297,6 +297,8 @@ class Digouts:
             if not isinstance(plan, Plan):
                 raise TypeError(f"the planner returned {type(plan).__name__}, not a Plan")
             status = PlanStatus(plan.status)  # ValueError on an unknown status
+        except PlannerUnavailable:
+            raise
         except Exception as err:  # a planner bug must not stop the floor
             m.planner_failures["EXCEPTION"] += 1
             m.last_planner_exception = f"{type(err).__name__}: {err}"

@@ -32,6 +32,22 @@ _FLOOR_KEYS = {"width_cells", "height_cells", "obstacles"}
 _BLOCK_KEYS = {"size_cells", "rows", "cols", "origin_cells", "lane_cells", "storage_density"}
 _STATION_KEYS = {"id", "position"}
 _STATIONS_KEYS = {"nominal_queue", "queue_cells", "pick_time_s", "pick_cv", "list"}
+MAX_FLOOR_CELLS = 1_000_000
+"""Most cells a floor may have (``width_cells * height_cells``), checked before
+anything is built: every per-cell structure (block cells, obstacle cells, a
+station's search for its lane) is bounded by it, to a few hundred MB. 30 times
+MAP2's 32,544 cells (159 times MAP1's). A station's search is linear in the
+cells it crosses: on a floor at the limit with the lanes 900 cells from its
+16 stations, loading took 98 s (213 MB)."""
+MAX_BLOCKS = 4096
+"""Most storage blocks a floor may have (``rows * cols``), checked before
+anything is built. The lane graph has ``(rows + 1) * (cols + 1)`` crossings
+and keeps a route table per destination crossing, so its memory grows with
+the square of the block count: a 64 x 64 grid builds in about 1 s and its
+route tables stay under 300 MB (a long thin grid has up to twice the
+crossings). 6.4 times MAP2's 640 blocks (34 times MAP1's and MAP1_N1's 120).
+A block itself has at most 20 x 20 = 400 cells (``blocks.size_cells``), the
+planner's MAX_CELLS."""
 TUNING_BOUNDS = {"gamma": (0.0, 20.0), "rho": (0.1, 10.0)}
 """Parameters a map's ``tuning:`` section may give a range for, and the interval
 each range must lie in: the planner_node's gamma and the fc_sim_node's rho
@@ -134,6 +150,12 @@ class Floor:
     def lane_capacity(self) -> int:
         return sum(self.seg_cap)
 
+    @property
+    def pick_capacity(self) -> float:
+        """Retrievals per hour all stations can pick on average (``3600 / pick_time_s`` each);
+        the tuner's ``pick_capacity`` parameter."""
+        return len(self.stations) * 3600.0 / self.pick_time_s
+
     def cells_without_pod(self) -> int:
         """Floor cells a robot can stand on with no pod there."""
         return self.width * self.height - self.n_pods
@@ -183,7 +205,8 @@ def load_floor(name_or_path: str) -> Floor:
     file, unknown keys, wrong types, blocks off the floor, density outside
     (0, 1], stations off the floor edge or unreachable through lanes, more
     robots than free cells, a ``tuning:`` range that is empty or outside its
-    parameter's range (TUNING_BOUNDS).
+    parameter's range (TUNING_BOUNDS), a floor of more than MAX_FLOOR_CELLS
+    cells or more than MAX_BLOCKS blocks (refused before anything is built).
     """
     shipped = not name_or_path.endswith((".yaml", ".yml"))
     if shipped:
@@ -211,11 +234,17 @@ def build_floor(doc: object, label: str = "<map>") -> Floor:
     fl = v.mapping(doc["floor"], "floor", _FLOOR_KEYS, required=("width_cells", "height_cells"))
     width = v.integer(fl["width_cells"], "floor.width_cells", 1)
     height = v.integer(fl["height_cells"], "floor.height_cells", 1)
+    if width * height > MAX_FLOOR_CELLS:
+        v.fail("floor", f"{width} x {height} = {width * height} cells, more than the {MAX_FLOOR_CELLS} "
+                        f"a floor may have (MAX_FLOOR_CELLS)")
     cell_m = v.number(doc.get("cell_m", 1.2), "cell_m", 0.1, 10.0)
     bl = v.mapping(doc["blocks"], "blocks", _BLOCK_KEYS, required=tuple(_BLOCK_KEYS))
     size = v.integer(bl["size_cells"], "blocks.size_cells", 2, 20)
     rows = v.integer(bl["rows"], "blocks.rows", 1)
     cols = v.integer(bl["cols"], "blocks.cols", 1)
+    if rows * cols > MAX_BLOCKS:
+        v.fail("blocks", f"{rows} x {cols} = {rows * cols} blocks, more than the {MAX_BLOCKS} "
+                         f"a floor may have (MAX_BLOCKS)")
     lane = v.integer(bl["lane_cells"], "blocks.lane_cells", 1, 10)
     origin = bl["origin_cells"]
     if not (isinstance(origin, list) and len(origin) == 2):

@@ -14,27 +14,49 @@ With ``lockstep`` true, sim time stops at every ``sync_period_s`` until an
 ``/esc/state`` stamped at that instant arrives: the tuner has applied its
 parameters, so the same seed gives the same run. ``rho`` changes at run time
 and applies to the next request a station issues.
+
+Liveness: a plan request not answered within ``planner_timeout_s`` is logged
+with the name of the node serving the planner, published on ``/diagnostics``
+(diagnostic_msgs/DiagnosticArray, WARN), counted (``planner_timeouts`` in the
+summary) and sent again (a respawned planner never saw the first one); after
+``planner_outage_s`` without an answer the run stops. A tuner silent at a
+sync point is named likewise and the run stops after ``sync_timeout_s``.
+Nothing waits longer than those bounds.
+
+Checkpoints: with ``checkpoint_file`` set, the whole simulation (RNG streams
+included) is saved there at each sync point, after the tuner's state for it
+(:mod:`fc_sim_node.checkpoint`); a simulator started with that file present
+resumes from it, so a respawned simulator continues the run it replaces (in
+lockstep, event for event). A file saved with other run settings is refused.
+
+Exit codes: 0 when the run reached ``duration_s`` (or, with ``duration_s``
+0, was stopped); 2 when the node refused to start; 3 when the run could not
+finish: the planner or the tuner stopped answering, or a signal stopped it
+before ``duration_s``.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 import time
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
-from fc_digout.plan import DigoutRequest, Plan
+from fc_digout.plan import DigoutRequest, Plan, PlannerUnavailable
 from fc_ros.launch import StartupError, run_node
 from fc_ros.params import ParamSpec, declare, values
 from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
 from fc_ros.time import to_msg, to_s
+from fc_sim_node import checkpoint
 from fc_sim_node.floor import FloorError, load_floor
 from fc_sim_node.floor_view import floor_markers
 from fc_sim_node.simulation import ScenarioEvent, SimConfig, Simulation, WindowReport
@@ -56,7 +78,12 @@ PARAMS = (
     ParamSpec("window_s", 60.0, "Sim seconds per throughput window", 1.0, 3600.0, read_only=True),
     ParamSpec("clock_period_s", 1.0, "Sim seconds between /clock messages", 0.01, 3600.0, read_only=True),
     ParamSpec("planner_service", "/plan_digout", "PlanDigout service to ask for digouts", read_only=True),
-    ParamSpec("planner_timeout_s", 30.0, "Wall seconds to wait for the planner service", 0.1, 3600.0),
+    ParamSpec("planner_timeout_s", 10.0, "Wall seconds to wait for a plan before asking again", 0.1, 3600.0),
+    ParamSpec("planner_outage_s", 120.0, "Wall seconds without a plan after which the run stops", 0.1, 86_400.0),
+    ParamSpec("checkpoint_file", "", "File to save the simulation to at each sync point, and resume from",
+              read_only=True),
+    ParamSpec("startup_timeout_s", 60.0, "Wall seconds to wait for the planner and the subscribers at start",
+              0.1, 86_400.0, read_only=True),
     ParamSpec("wait_for_subscribers", 0, "Start once /throughput has this many subscribers", 0, 100, read_only=True),
     ParamSpec("logout_fraction", 0.0, "Fraction of stations that log off (RQ4); 0 = none", 0.0, 1.0, read_only=True),
     ParamSpec("logout_time_s", -1.0, "When they log off; < 0 draws it uniformly in 150-250 min", -1.0, 1e8,
@@ -121,8 +148,11 @@ class SimNode(Node):
         config = SimConfig(robots=p["robots"], seed=p["seed"], rho=p["rho"], window_s=p["window_s"],
                            events=scenario_events(p), unladen_in_lanes=p["unladen_in_lanes"],
                            shuffle_helpers=p["shuffle_helpers"], zipf_s=p["zipf_s"])
-        self.sim = Simulation(floor, config, self._plan)
         self._p = p
+        self._loop: dict = {}  # the run loop's next instants, from a checkpoint
+        self.planner_timeouts = 0
+        self.sim = self._resume(floor) if p["checkpoint_file"] and os.path.exists(p["checkpoint_file"]) \
+            else Simulation(floor, config, self._plan)
         self.add_post_set_parameters_callback(self._on_params_set)
 
         self._executor = SingleThreadedExecutor(context=self.context)
@@ -139,9 +169,32 @@ class SimNode(Node):
         self._status_pub = self.create_publisher(StationStatus, "/station_status", 10)
         self._summary_pub = self.create_publisher(String, "/sim_summary", LATCHED_QOS)
         self._floor_pub = self.create_publisher(MarkerArray, "/floor_markers", 1)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.finished = False  # run() reached duration_s
         self._esc_stamp_s = -math.inf
         self.create_subscription(EscState, "/esc/state", self._on_esc_state, LATCHED_QOS)
         self._pace_anchor = None
+
+    # --- checkpoints -------------------------------------------------------
+    _RUN_KEYS = ("map", "robots", "seed", "duration_s", "window_s", "lockstep", "sync_period_s", "clock_period_s",
+                 "logout_fraction", "logout_time_s", "login_time_s", "unladen_in_lanes", "shuffle_helpers", "zipf_s")
+    """The settings a checkpoint must share with the run that resumes it."""
+
+    def _resume(self, floor) -> Simulation:
+        path = self._p["checkpoint_file"]
+        try:
+            sim, state = checkpoint.load(path, floor, self._plan, {k: self._p[k] for k in self._RUN_KEYS})
+        except (OSError, checkpoint.CheckpointError) as err:
+            raise StartupError(f"cannot resume: {err}") from err
+        self._loop, self.planner_timeouts = state["loop"], state["planner_timeouts"]
+        # The parameter follows the simulation (rho as the tuner last set it); the callback applies the same value.
+        self.set_parameters([rclpy.parameter.Parameter("rho", value=sim.rho)])
+        self.get_logger().info(f"resumed from {path} at t={sim.now:g} s")
+        return sim
+
+    def _save_checkpoint(self, loop: dict) -> None:
+        checkpoint.save(self._p["checkpoint_file"], self.sim, {k: self._p[k] for k in self._RUN_KEYS},
+                        {"loop": loop, "planner_timeouts": self.planner_timeouts})
 
     def destroy_node(self) -> None:
         self._plan_executor.shutdown()
@@ -162,27 +215,116 @@ class SimNode(Node):
 
     # --- planner over ROS ----------------------------------------------------
     def _plan(self, request: DigoutRequest) -> Plan:
-        future = self._planner.call_async(request_to_msg(request))
-        self._spin_until(future.done, self._p["planner_timeout_s"],
-                         f"planner service {self._p['planner_service']} did not answer", self._plan_executor)
+        """One plan from the service. The request is sent again every
+        ``planner_timeout_s``, and at once when the service comes back after
+        it was gone (a respawned planner never saw it); PlannerUnavailable
+        after ``planner_outage_s`` without an answer."""
+        service, per_try, outage = self._p["planner_service"], self._p["planner_timeout_s"], self._p["planner_outage_s"]
+        msg = request_to_msg(request)
+        t0 = sent = time.monotonic()
+        future, gone = self._planner.call_async(msg), False
+        while not future.done():
+            self._plan_executor.spin_once(timeout_sec=0.01)
+            now, ready = time.monotonic(), self._planner.service_is_ready()
+            back, gone = gone and ready, not ready
+            if not back and now - sent < per_try and now - t0 < outage or future.done():
+                continue
+            self._planner.remove_pending_request(future)
+            who = self._server_of(service)
+            if not back:
+                self.planner_timeouts += 1
+                if now - t0 >= outage:
+                    self._diagnose("planner", DiagnosticStatus.ERROR, f"{who} did not answer for {now - t0:.0f} s")
+                    raise PlannerUnavailable(f"planner {who} did not answer for {now - t0:.0f} s "
+                                             f"(planner_outage_s {outage:g}); stopping the run")
+                self.get_logger().warning(f"planner {who} did not answer within {per_try:g} s "
+                                          f"({now - t0:.0f} s in all, t={self.sim.now:g} s); asking again")
+                self._diagnose("planner", DiagnosticStatus.WARN, f"{who} did not answer for {now - t0:.0f} s")
+            else:
+                self.get_logger().warning(f"planner {who} is back; asking it again (t={self.sim.now:g} s)")
+            future, sent = self._planner.call_async(msg), now
+        if time.monotonic() - t0 > per_try:
+            self._diagnose("planner", DiagnosticStatus.OK, f"{service} answers again")
         return plan_from_response(future.result())
 
-    def _spin_until(self, condition, timeout_s: float, what: str, executor=None) -> None:
-        """Serve callbacks (this node's, or ``executor``'s) until ``condition()``; RunError after ``timeout_s``."""
+    def _server_of(self, service: str) -> str:
+        """``<node> (<service>)``: the node that serves ``service``, as the graph lists it."""
+        for name, ns in self.get_node_names_and_namespaces():
+            try:
+                served = self.get_service_names_and_types_by_node(name, ns)
+            except Exception:  # noqa: BLE001 - the node left the graph meanwhile
+                continue
+            if any(s == service for s, _ in served):
+                return f"{ns.rstrip('/')}/{name} ({service})"
+        return f"{service} (no node serves it now)"
+
+    def _publisher_of(self, topic: str) -> str:
+        """``<nodes> (<topic>)``: the nodes that publish ``topic``, as the graph lists them."""
+        infos = self.get_publishers_info_by_topic(topic)
+        names = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos})
+        return ", ".join(names) + f" ({topic})" if names else f"{topic} (no node publishes it now)"
+
+    def _diagnose(self, what: str, level: bytes, message: str) -> None:
+        """One status on ``/diagnostics``, named ``fc_sim_node: <what>``, stamped with sim time."""
+        msg = DiagnosticArray()
+        msg.header.stamp = to_msg(self.sim.now)
+        msg.status = [DiagnosticStatus(level=level, name=f"fc_sim_node: {what}", message=message,
+                                       hardware_id=self.get_fully_qualified_name(),
+                                       values=[KeyValue(key="sim_time_s", value=f"{self.sim.now:g}"),
+                                               KeyValue(key="planner_timeouts", value=str(self.planner_timeouts))])]
+        self._diag_pub.publish(msg)
+
+    def _spin_until(self, condition, timeout_s: float, executor=None) -> bool:
+        """Serve callbacks (this node's, or ``executor``'s) until ``condition()``
+        (True) or ``timeout_s`` has passed (False)."""
         executor = executor or self._executor
         deadline = time.monotonic() + timeout_s
         while not condition():
-            executor.spin_once(timeout_sec=0.01)
             if time.monotonic() > deadline:
-                raise RunError(f"{what} within {timeout_s:g} s")
+                return False
+            executor.spin_once(timeout_sec=0.01)
+        return True
+
+    def _wait_at_sync(self, t_sync: float) -> None:
+        """Hold sim time at sync point ``t_sync`` until ``/esc/state`` for it
+        has arrived and ``/throughput`` has its ``wait_for_subscribers`` (a
+        respawned recorder or tuner is back). Warns every
+        ``planner_timeout_s`` naming who is missing; RunError after ``sync_timeout_s``."""
+        t0, limit, need = time.monotonic(), self._p["sync_timeout_s"], self._p["wait_for_subscribers"]
+
+        def ready() -> bool:
+            return self._esc_stamp_s >= t_sync - 1e-6 and self._throughput_pub.get_subscription_count() >= need
+
+        while not self._spin_until(ready, min(self._p["planner_timeout_s"], t0 + limit - time.monotonic())):
+            waited = time.monotonic() - t0
+            if self._esc_stamp_s < t_sync - 1e-6:
+                why = f"tuner {self._publisher_of('/esc/state')} sent no state for sync point t={t_sync:g} s"
+            else:
+                why = (f"/throughput has {self._throughput_pub.get_subscription_count()} of its {need} "
+                       f"subscribers at sync point t={t_sync:g} s")
+            if waited >= limit:
+                self._diagnose("sync", DiagnosticStatus.ERROR, why)
+                raise RunError(f"{why} within {limit:g} s (sync_timeout_s); stopping the run")
+            self.get_logger().warning(f"{why}, after {waited:.0f} s")
+            self._diagnose("sync", DiagnosticStatus.WARN, f"{why}, after {waited:.0f} s")
+
+    def incomplete(self) -> str | None:
+        """Why the run has not reached ``duration_s``; None when it has, or runs until stopped."""
+        duration = self._p["duration_s"]
+        if self.finished or duration <= 0:
+            return None
+        return (f"stopped at t={self.sim.now:g} s, before the end of the run (duration_s {duration:g}): "
+                "the run is incomplete")
 
     # --- the run loop ------------------------------------------------------
     def _wait_for_start(self) -> None:
-        if not self._planner.wait_for_service(timeout_sec=self._p["planner_timeout_s"]):
-            raise RunError(f"planner service {self._p['planner_service']} not available")
+        wait = self._p["startup_timeout_s"]
+        # Waits serve this node's callbacks: the tuner sets rho while the planner is still starting.
+        if not self._spin_until(self._planner.service_is_ready, wait):
+            raise RunError(f"planner service {self._p['planner_service']} not available within {wait:g} s")
         need = self._p["wait_for_subscribers"]
-        self._spin_until(lambda: self._throughput_pub.get_subscription_count() >= need,
-                         self._p["planner_timeout_s"], f"{need} subscribers on /throughput did not appear")
+        if not self._spin_until(lambda: self._throughput_pub.get_subscription_count() >= need, wait):
+            raise RunError(f"{need} subscribers on /throughput did not appear within {wait:g} s")
 
     def _pace(self, t_s: float) -> None:
         """In live mode, wait (serving callbacks) until wall time reaches sim time t_s."""
@@ -230,14 +372,16 @@ class SimNode(Node):
         self._wait_for_start()
         end_s = p["duration_s"] if p["duration_s"] > 0 else math.inf
         clock_period, sync_period = p["clock_period_s"], p["sync_period_s"]
-        next_clock, next_sync = clock_period, sync_period
         view_period = p["floor_view_period_s"]
-        next_view = 0.0 if view_period > 0 else math.inf
-        self._clock_pub.publish(Clock(clock=to_msg(0.0)))
+        syncs = p["lockstep"] or bool(p["checkpoint_file"])
+        next_clock = self._loop.get("next_clock", clock_period)
+        next_sync = self._loop.get("next_sync", sync_period)
+        next_view = self._loop.get("next_view", 0.0) if view_period > 0 else math.inf
+        self._clock_pub.publish(Clock(clock=to_msg(self.sim.now)))
         next_spin_wall = 0.0
         while self.context.ok() and self.sim.now < end_s:
             target = min(next_clock, end_s)
-            if p["lockstep"]:
+            if syncs:
                 target = min(target, next_sync)
             self._pace(target)
             self._publish_windows(self.sim.run_until(target))
@@ -247,15 +391,22 @@ class SimNode(Node):
                 next_view += view_period
             if target >= next_clock - 1e-9:
                 next_clock += clock_period
-            if p["lockstep"] and target >= next_sync - 1e-9:
-                self._spin_until(lambda t=next_sync: self._esc_stamp_s >= t - 1e-6, self._p["sync_timeout_s"],
-                                 f"no /esc/state for sync point t={next_sync:g} s")
+            if syncs and target >= next_sync - 1e-9:
+                if p["lockstep"]:
+                    self._wait_at_sync(next_sync)
                 next_sync += sync_period
+                if p["checkpoint_file"]:
+                    self._save_checkpoint({"next_clock": next_clock, "next_sync": next_sync,
+                                           "next_view": next_view if view_period > 0 else None})
             if time.monotonic() >= next_spin_wall:  # serve parameter sets between ticks, 50 times a second
                 self._executor.spin_once(timeout_sec=0.0)
                 next_spin_wall = time.monotonic() + 0.02
-        self._summary_pub.publish(String(data=json.dumps(self.sim.summary(), default=str)))
-        done = self.sim.summary().get("completed")
+        if self.sim.now < end_s:
+            return  # stopped by a signal; _spin says so
+        self.finished = True
+        summary = {**self.sim.summary(), "planner_timeouts": self.planner_timeouts}
+        self._summary_pub.publish(String(data=json.dumps(summary, default=str)))
+        done = summary.get("completed")
         self.get_logger().info(f"run finished at t={self.sim.now:g} s: {done} retrievals")
         # Give subscribers (recorder, harness) a moment to take the last messages.
         linger_end = time.monotonic() + 1.0
@@ -264,11 +415,18 @@ class SimNode(Node):
 
 
 def _spin(node: SimNode) -> None:
+    """Run; SystemExit(3) when the run could not reach its end (see the module docstring)."""
     try:
         node.run()
-    except RunError as err:
+    except (RunError, PlannerUnavailable) as err:
         node.get_logger().error(str(err))
         raise SystemExit(3) from err
+    except (KeyboardInterrupt, ExternalShutdownException, RuntimeError):
+        if node.context.ok():
+            raise
+    if (why := node.incomplete()) is not None:
+        print(f"fc_sim_node: error: {why}", file=sys.stderr, flush=True)  # the context (and /rosout) is gone
+        raise SystemExit(3)
 
 
 def main(args=None) -> int:

@@ -8,6 +8,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>msgs_schema</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <export><build_type>ament_python</build_type></export>
 </package>

@@ -21,13 +21,16 @@ seeded from ``SimConfig.seed``; the event heap is keyed ``(time, seq)``.
 
 from __future__ import annotations
 
+import copyreg
 import heapq
+import io
 import math
+import pickle
 import random
 from collections.abc import Callable
 from typing import Any
 
-from fc_digout.plan import FREE
+from fc_digout.plan import FREE, DigoutRequest, Plan
 from fc_sim_node.config import RQ4_WINDOW_S, ScenarioEvent, SimConfig, rq4_events
 from fc_sim_node.digout import Digouts, Planner
 from fc_sim_node.events import EventKind, EventQueue
@@ -155,6 +158,39 @@ class Simulation:
             q.now = t_s
         return reports
 
+    def checkpoint(self) -> bytes:
+        """The whole state (events, robots, pods, stations, metrics, RNG
+        streams) as bytes; :meth:`restore` continues the run from it exactly.
+        The floor, planner and trace are not in it: ``restore`` is given them."""
+        planner, trace = self.digouts.planner, self.trace
+        self.digouts.planner, self.trace = _detached_planner, None
+        try:
+            buf = io.BytesIO()
+            pickler = pickle.Pickler(buf, protocol=pickle.HIGHEST_PROTOCOL)
+            pickler.dispatch_table = {**copyreg.dispatch_table, Floor: lambda _floor: (_restored_floor, ())}
+            pickler.dump((CHECKPOINT_VERSION, self))
+        finally:
+            self.digouts.planner, self.trace = planner, trace
+        return buf.getvalue()
+
+    @classmethod
+    def restore(cls, data: bytes, floor: Floor, planner: Planner, trace: Trace | None = None) -> Simulation:
+        """The simulation saved by :meth:`checkpoint`, on ``floor`` (the map it
+        ran on) with ``planner`` and ``trace``. ValueError for data that is not
+        a checkpoint of this version."""
+        _RESTORING.append(floor)
+        try:
+            version, sim = _Restorer(io.BytesIO(data)).load()
+        except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, IndexError, TypeError,
+                ValueError) as err:
+            raise ValueError(f"not a simulator checkpoint: {err}") from None
+        finally:
+            _RESTORING.pop()
+        if version != CHECKPOINT_VERSION or not isinstance(sim, cls):
+            raise ValueError(f"checkpoint version {version!r}, this simulator reads {CHECKPOINT_VERSION}")
+        sim.digouts.planner, sim.trace = planner, trace
+        return sim
+
     def next_event_time(self) -> float:
         """Time of the next pending event (inf when none)."""
         return self.events.next_time()
@@ -242,3 +278,34 @@ class Simulation:
 
 __all__ = ["STATE_NAMES", "NearestBlockPutAway", "Planner", "PutAwayPolicy", "ScenarioEvent", "SimConfig", "Simulation",
            "StationSnapshot", "WindowReport", "rq4_events"]
+
+
+CHECKPOINT_VERSION = 1
+"""Bumped whenever the simulator's state changes shape."""
+
+
+def _detached_planner(request: DigoutRequest) -> Plan:
+    """The planner of a simulation being checkpointed: ``restore`` puts the real one back."""
+    raise RuntimeError("a checkpointed simulation has no planner until restored")
+
+
+_RESTORING: list[Floor] = []
+"""The floor a checkpoint being restored runs on (the floor is not pickled)."""
+
+
+def _restored_floor() -> Floor:
+    if not _RESTORING:
+        raise pickle.UnpicklingError("a floor outside Simulation.restore")
+    return _RESTORING[-1]
+
+
+class _Restorer(pickle.Unpickler):
+    """Loads only the simulator's own classes and the standard types it uses."""
+
+    _ALLOWED = ("fc_sim_node.", "fc_digout.", "numpy", "builtins", "collections", "functools", "random", "_random",
+                "enum", "copyreg")
+
+    def find_class(self, module: str, name: str):
+        if not module.startswith(self._ALLOWED):
+            raise pickle.UnpicklingError(f"checkpoint refers to {module}.{name}")
+        return super().find_class(module, name)

@@ -23,3 +23,27 @@ def rclpy_context():
     rclpy.init(context=ctx)
     yield ctx
     rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
+def start_tuner():
+    """Start ``esc_tuner_node`` processes (test_esc_node's command line); each is
+    stopped after the test, killed if it does not stop."""
+    import subprocess
+
+    from test_esc_node import _tuner
+
+    started = []
+
+    def start(state_file, extra=()):
+        started.append(_tuner(state_file, extra))
+        return started[-1]
+
+    yield start
+    for proc in started:
+        proc.terminate()
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:  # stuck in a loop that never looks at signals
+            proc.kill()
+            proc.wait()

@@ -74,22 +74,6 @@ class Floor:
 
 
 @pytest.fixture
-def start_tuner():
-    """Start a tuner process; every one started is stopped after the test."""
-    started = []
-
-    def start(state_file, extra=()):
-        started.append(_tuner(state_file, extra))
-        return started[-1]
-
-    yield start
-    for proc in started:
-        if proc.poll() is None:
-            proc.terminate()
-            proc.wait(10)
-
-
-@pytest.fixture
 def floor(rclpy_context):
     """A Floor, destroyed after the test: its transient-local history must not
     reach the next test's tuner."""

@@ -199,3 +199,27 @@ def test_the_optimum_study_finds_an_interior_optimum_only_where_there_is_one(tmp
     assert len(rows) == 6
     assert [r["interior"] for r in rows] == [interior] * 6
     assert (tmp_path / "optimum.png").exists()
+
+
+def test_experiments_pass_esc_overrides_to_esc_runs_and_keep_fixed_runs_shareable(tmp_path, captured):
+    with pytest.raises(_Stop):
+        experiments.main(["rq3", "--out", str(tmp_path), "--seeds", "1", "--robots", "300",
+                          "--esc", "adaptive_dither=true", "--esc", "dither_tau_s=1800"])
+    esc = {n: s for n, s in captured.items() if s.policy == "esc"}
+    fixed = {n: s for n, s in captured.items() if s.policy == "fixed"}
+    assert len(esc) == len(fixed) == 3
+    assert all(s.esc == {"adaptive_dither": True, "dither_tau_s": 1800} for s in esc.values())
+    assert all(s.esc == {} for s in fixed.values())
+
+
+@pytest.mark.parametrize(("pair", "why"), [
+    ("adaptive_dithr=true", "--esc adaptive_dithr: no such EscSettings field"),
+    ("adaptive_dither=1", "--esc adaptive_dither: expects a value like false, got 1"),
+    ("gain=fast", "--esc gain: expects a value like 0.0003, got 'fast'"),
+    ("gain=-1", "--esc: settings.gain must be > 0, got -1"),
+])
+def test_experiments_refuse_a_bad_esc_option(tmp_path, capsys, pair, why):
+    with pytest.raises(SystemExit) as exit_:
+        experiments.main(["rq3", "--out", str(tmp_path / "x"), "--esc", pair])
+    assert exit_.value.code == 2 and why in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()

@@ -1,0 +1,223 @@
+"""Faults of the running graph (docs/faults.md): stop signals, nodes that
+stop early, freeze or share a domain, bad harness arguments. Each test runs
+``fc-run`` as an operator would and checks what it says and leaves."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+
+pytestmark = [pytest.mark.faults, pytest.mark.ros]
+
+
+class Run:
+    """``fc-run`` in the background, its processes marked in their environment."""
+
+    def __init__(self, out: Path, *args: str):
+        self.out = out
+        self.mark = uuid.uuid4().hex
+        env = {**os.environ, "FC_FAULT_MARK": self.mark}
+        self.proc = subprocess.Popen([sys.executable, "-m", "fc_harness.run", "--out", str(out), *args],
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+    def processes(self) -> list[int]:
+        """Pids of every live process of this run (fc-run and its nodes)."""
+        found = []
+        for pid in os.listdir("/proc"):
+            try:
+                environ = Path(f"/proc/{pid}/environ").read_bytes()
+                state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+            except (OSError, IndexError):
+                continue
+            if pid.isdigit() and f"FC_FAULT_MARK={self.mark}".encode() in environ and state != "Z":
+                found.append(int(pid))
+        return found
+
+    def node_pid(self, module: str) -> int:
+        (pid,) = subprocess.run(["pgrep", "-P", str(self.proc.pid), "-f", module], capture_output=True,
+                                text=True).stdout.split()
+        return int(pid)
+
+    def wait_until_under_way(self, timeout_s: float = 90.0) -> None:
+        """Until the tuner has made an update."""
+        deadline = time.monotonic() + timeout_s
+        while not (self.out / "esc_state.json").exists():
+            assert time.monotonic() < deadline and self.proc.poll() is None, self.proc.stderr.read()
+            time.sleep(0.2)
+
+    def finish(self, timeout_s: float = 180.0) -> tuple[int, str, str]:
+        out, err = self.proc.communicate(timeout=timeout_s)
+        return self.proc.returncode, out, err
+
+    def summary(self) -> dict:
+        return json.loads((self.out / "summary.json").read_text())
+
+
+def _gone(run: Run, timeout_s: float = 15.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while run.processes():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.2)
+    return True
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
+def test_a_stop_signal_to_fc_run_stops_every_node_and_keeps_the_run_so_far(tmp_path, sig):
+    run = Run(tmp_path / "run", "--hours", "4")
+    run.wait_until_under_way()
+    assert len(run.processes()) == 5  # fc-run and four nodes
+    run.proc.send_signal(sig)
+    code, _, err = run.finish(60)
+    assert code == 128 + sig
+    assert f"{sig.name} received" in err
+    assert _gone(run), "no node outlives fc-run"
+    assert run.summary()["config"]["incomplete"] == f"{sig.name} received"
+
+
+def test_fc_run_killed_leaves_no_orphan(tmp_path):
+    run = Run(tmp_path / "run", "--hours", "4")
+    run.wait_until_under_way()
+    run.proc.kill()
+    run.finish(30)
+    assert _gone(run), "the nodes end when fc-run dies, however it dies"
+
+
+def test_a_simulator_stopped_before_the_end_marks_the_run_incomplete(tmp_path):
+    run = Run(tmp_path / "run", "--hours", "4")
+    run.wait_until_under_way()
+    os.kill(run.node_pid("fc_sim_node.node"), signal.SIGTERM)
+    code, out, err = run.finish(60)
+    assert code == 1
+    assert "done" not in out
+    assert "fc_sim_node exited with code 3" in err and "the run is incomplete" in err
+    assert run.summary()["config"]["incomplete"].startswith("fc_sim_node exited with code 3")
+    assert _gone(run)
+
+
+def test_a_planner_frozen_for_a_while_is_named_asked_again_and_the_run_unchanged(tmp_path):
+    args = ("--hours", "0.5", "--seed", "3", "--sim", "planner_timeout_s=0.5", "--floor-view-s", "0")
+    still = Run(tmp_path / "still", *args)
+    code, _, err = still.finish()
+    assert code == 0, err
+    run = Run(tmp_path / "frozen", *args)
+    run.wait_until_under_way()
+    planner = run.node_pid("planner_node.node")
+    os.kill(planner, signal.SIGSTOP)
+    time.sleep(2.0)
+    os.kill(planner, signal.SIGCONT)
+    code, _, err = run.finish()
+    assert code == 0, err
+    log = (run.out / "logs" / "fc_sim_node.log").read_text()
+    assert "planner /planner_node (/plan_digout) did not answer within 0.5 s" in log
+    summary = run.summary()
+    assert summary["sim"]["planner_timeouts"] >= 2
+    assert summary["windows"] == still.summary()["windows"], "a retried plan is the plan"
+    assert summary["sim"]["planner_failures"] == still.summary()["sim"]["planner_failures"]
+
+
+RESPAWN_ARGS = ("--hours", "0.5", "--seed", "3", "--floor-view-s", "0", "--sim", "planner_timeout_s=1.0")
+
+
+@pytest.fixture(scope="module")
+def undisturbed(tmp_path_factory) -> dict:
+    run = Run(tmp_path_factory.mktemp("undisturbed") / "run", *RESPAWN_ARGS)
+    code, _, err = run.finish()
+    assert code == 0, err
+    return run.summary()
+
+
+def _same_run(got: dict, want: dict) -> None:
+    assert got["windows"] == want["windows"]
+    assert got["esc_updates"] == want["esc_updates"]
+    timing = ("planner_ms", "planner_timeouts")  # wall-clock figures
+    assert {k: v for k, v in got["sim"].items() if k not in timing} == \
+        {k: v for k, v in want["sim"].items() if k not in timing}
+    assert got["totals"] == want["totals"]
+
+
+@pytest.mark.parametrize("module", ["fc_bag.recorder", "planner_node.node", "fc_sim_node.node",
+                                    "esc_tuner_node.node"])
+def test_respawn_gives_the_undisturbed_run_whichever_node_is_killed(tmp_path, undisturbed, module):
+    run = Run(tmp_path / "run", *RESPAWN_ARGS, "--respawn")
+    run.wait_until_under_way()
+    os.kill(run.node_pid(module), signal.SIGKILL)
+    code, _, err = run.finish()
+    assert code == 0, err
+    assert "respawning it" in err
+    _same_run(run.summary(), undisturbed)
+
+
+def test_a_planner_frozen_for_good_stops_the_run_naming_it(tmp_path):
+    run = Run(tmp_path / "run", "--hours", "4", "--sim", "planner_timeout_s=0.5", "--sim", "planner_outage_s=2")
+    run.wait_until_under_way()
+    t0 = time.monotonic()
+    os.kill(run.node_pid("planner_node.node"), signal.SIGSTOP)
+    code, _, err = run.finish(60)
+    assert code == 1
+    assert "planner /planner_node (/plan_digout) did not answer for 2 s (planner_outage_s 2)" in err
+    assert time.monotonic() - t0 < 30, "stopped within the outage, plus the nodes' stop"
+    assert _gone(run), "a frozen node is killed when it does not stop"
+
+
+def test_a_frozen_tuner_in_lockstep_is_named(tmp_path):
+    run = Run(tmp_path / "run", "--hours", "4", "--sim", "sync_timeout_s=3", "--sim", "planner_timeout_s=1")
+    run.wait_until_under_way()
+    os.kill(run.node_pid("esc_tuner_node.node"), signal.SIGSTOP)
+    code, _, err = run.finish(60)
+    assert code == 1
+    assert "tuner /esc_tuner_node (/esc/state) sent no state for sync point" in err
+    log = (run.out / "logs" / "fc_sim_node.log").read_text()
+    assert "tuner /esc_tuner_node (/esc/state) sent no state for sync point" in log, "warned before stopping"
+    assert _gone(run)
+
+
+def test_a_domain_running_another_graph_is_refused_or_avoided(tmp_path):
+    import rclpy
+    from rclpy.context import Context
+
+    from fc_harness.graph import Graph, isolated_env
+    from fc_harness.run import claim_domain, graph_on_domain
+    from msgs_schema.msg import Throughput
+
+    domain = int(os.environ["ROS_DOMAIN_ID"])
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    try:
+        other = rclpy.create_node("fc_sim_node", context=ctx)  # another run's simulator
+        other.create_publisher(Throughput, "/throughput", 10)
+        assert "/throughput" in graph_on_domain(domain)
+        proc = subprocess.run([sys.executable, "-m", "fc_harness.run", "--out", str(tmp_path / "run"),
+                               "--domain-id", str(domain)], capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 2
+        assert f"ROS_DOMAIN_ID={domain} already runs " in proc.stderr and "/throughput" in proc.stderr
+        assert not (tmp_path / "run").exists(), "refused before anything started"
+        graph = Graph([], isolated_env(domain), tmp_path / "logs")
+        claim_domain(graph, chosen=False)
+        assert graph.env["ROS_DOMAIN_ID"] != str(domain)
+        other.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+@pytest.mark.parametrize(("flag", "why"), [
+    ("--esc=gian=0.001", "--esc gian: esc_tuner_node has no such parameter (did you mean gain?)"),
+    ("--esc=gain=abc", "--esc gain=abc: expected float"),
+    ("--esc=gain", "--esc takes NAME=VALUE"),
+    ("--sim=lockstepp=true", "--sim lockstepp: fc_sim_node has no such parameter (did you mean lockstep?)"),
+    ("--sim=robots=1.5", "--sim robots=1.5: expected int"),
+])
+def test_bad_node_parameters_are_refused_before_anything_starts(tmp_path, flag, why):
+    proc = subprocess.run([sys.executable, "-m", "fc_harness.run", "--out", str(tmp_path / "run"), flag],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert why in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "run").exists()
