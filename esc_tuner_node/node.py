@@ -1,7 +1,8 @@
-"""ROS 2 adapter for the extremum-seeking tuner.
+"""ROS 2 adapter for the extremum-seeking tuner (and the tuners it is compared with).
 
 Listens to ``/throughput``; every ``dt_s`` of sim time it runs one step of the
-law (:mod:`esc_tuner_node.esc`) on the mean throughput of the interval just
+tuner chosen by ``method`` (:mod:`esc_tuner_node.tuners`; default ``esc``, the
+law of :mod:`esc_tuner_node.esc`) on the mean throughput of the interval just
 ended, sets the new values on their nodes through ``/<node>/set_parameters``
 (the service ``ros2 param set`` calls), and, once every set is answered,
 publishes ``/esc/state``. A passive tuner (``active:=false``, the fixed
@@ -9,7 +10,8 @@ policy) measures and publishes but sets nothing.
 
 Tuned parameters are listed by name in ``tuned`` (default gamma and rho); each
 has ``<name>.node``, ``.lower``, ``.upper``, ``.initial``, ``.omega`` and
-``.integer``. With ``state_file`` set, the law's state is saved after each
+``.integer`` (and ``.oracle``, the value the ``oracle`` method holds, required
+with it). With ``state_file`` set, the tuner's state is saved after each
 update and a restarted tuner resumes from it.
 
 Windows it refuses, with a warning, before they reach the law or the state
@@ -25,15 +27,16 @@ a value would not be finite (that state is not saved). More than
 ``MAX_HELD_REPLAY`` intervals in a row with no window at all (windows resume
 after a gap) are skipped in one hold, with one warning.
 
-At start-up it refuses a ``state_file`` that is not a valid state for its
-``tuned`` parameters, and ``-p`` names it does not declare.
+At start-up it refuses an unknown ``method``, ``oracle`` without an
+``<name>.oracle`` for every tuned parameter, a ``state_file`` that is not a
+valid state of its ``method`` for its ``tuned`` parameters, and ``-p`` names
+it does not declare.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -46,10 +49,12 @@ from rclpy.clock import Clock, ClockType, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-from esc_tuner_node.esc import EscSettings, ExtremumSeeker, ParameterState, TunedParameter
+from esc_tuner_node.esc import EscSettings, ParameterState, TunedParameter
 from esc_tuner_node.intake import Refused, WindowIntake
 from esc_tuner_node.throughput import TIME_EPS_S, interval_throughput
 from esc_tuner_node.tuned import BUILTIN, Builtin, omega_for
+from esc_tuner_node.tuners import METHODS, Tuner, make_tuner, tuner_from_dict
+from fc_bag.fsio import WriteError, write_atomic
 from fc_ros.launch import StartupError, run_node
 from fc_ros.params import ParamSpec, check_overrides, declare, values
 from fc_ros.qos import ESC_STATE_QOS, THROUGHPUT_QOS
@@ -58,6 +63,8 @@ from msgs_schema.msg import EscParameter, EscState, Throughput
 
 PARAMS = (
     ParamSpec("active", True, "Set the parameters (false: the fixed policy, measuring only)", read_only=True),
+    ParamSpec("method", "esc", f"Tuner: {', '.join(METHODS)} (docs/esc.md)", read_only=True),
+    ParamSpec("seed", 1, "Seed of the randomised tuners (spsa, bo)", 0, 2**31 - 1, read_only=True),
     ParamSpec("tuned", ["gamma", "rho"], "Names of the tuned parameters", read_only=True),
     ParamSpec("dt_s", 300.0, "Update period (sim seconds)", 1.0, 86_400.0, read_only=True),
     ParamSpec("tau_h_s", 2520.0, "High-pass time constant (s)", 1.0, 1e6, read_only=True),
@@ -74,7 +81,7 @@ PARAMS = (
     ParamSpec("dither_gradient_ref", 0.2, "Adaptive dither: gradient magnitude that keeps the full amplitude",
               1e-6, 1e3, read_only=True),
     ParamSpec("dither_tau_s", 3600.0, "Adaptive dither: decay time constant (s)", 1.0, 1e6, read_only=True),
-    ParamSpec("state_file", "", "JSON file to save the law's state to and resume from", read_only=True),
+    ParamSpec("state_file", "", "JSON file to save the tuner's state to and resume from", read_only=True),
     ParamSpec("pick_capacity", 0.0, "Stations' pick capacity (per hour): windows with more than twice it are "
               "refused; 0 = no check", 0.0, 1e9, read_only=True),
     ParamSpec("set_timeout_s", 10.0, "Wall seconds to wait for a set_parameters answer", 0.1, 3600.0),
@@ -82,6 +89,8 @@ PARAMS = (
 
 CHECK_PERIOD_S = 0.2
 """Wall seconds between checks of unanswered parameter sets."""
+RESEND_S = 1.0
+"""Wall seconds after which an unanswered parameter set is sent again."""
 
 MAX_HELD_REPLAY = 12
 """Intervals with no window at all that are held one by one (one warning and
@@ -106,6 +115,8 @@ def tuned_specs(name: str, n_tuned: int, bounds: tuple[float, float] | None = No
         ParamSpec(f"{name}.initial", initial, f"theta_0 of {name}, raw units{where}", read_only=True),
         ParamSpec(f"{name}.omega", omega, f"Dither frequency of {name} (rad/s)", 1e-7, 10.0, read_only=True),
         ParamSpec(f"{name}.integer", integer, f"Apply {name} rounded to an integer", read_only=True),
+        ParamSpec(f"{name}.oracle", 0.0, f"Value of {name} the oracle method holds, raw units (required with it)",
+                  read_only=True),
     )
 
 
@@ -134,24 +145,29 @@ class EscTunerNode(Node):
             specs += bounds + rest
         check_overrides(self)  # before anything is set on other nodes
         self._p = p
-        self._seeker = self._load_or_create(p, values(self, specs))
+        self._tuner = self._load_or_create(p, values(self, specs))
         self._dt_s = p["dt_s"]
-        self._t_k = self._seeker.t_s  # start of the interval being measured
+        self._t_k = self._tuner.t_s  # start of the interval being measured
         self._update_index = round(self._t_k / self._dt_s)
         self._intake = WindowIntake(self._t_k, self._dt_s, p["pick_capacity"], THROUGHPUT_QOS.depth)
         self._windows: dict[float, dict] = {}  # t_end -> window row (t_start, t_end, completed), taken
-        self._pending: dict[str, tuple[object, list[int], float]] = {}  # node -> (future, param idx, t sent)
+        # node -> (future, param idx, first sent, request, last sent)
+        self._pending: dict[str, tuple[object, list[int], float, SetParameters.Request, float]] = {}
         self._results: dict[int, tuple[bool, str]] = {}
         self._inflight: tuple[float, float] | None = None  # (t_k, y) of an update whose sets are pending
         self._stale = 0
 
         self._setters = {
             node: self.create_client(SetParameters, f"/{node}/set_parameters")
-            for node in dict.fromkeys(tp.node for tp in self._seeker.params)
+            for node in dict.fromkeys(tp.node for tp in self._tuner.params)
         }
         self._state_pub = self.create_publisher(EscState, "/esc/state", ESC_STATE_QOS)
         if p["active"]:
             self._apply_initial()
+        if self._resumed and self._t_k > 0:
+            # The state of the last update, again: the process this one replaces may have
+            # saved it and died before publishing it, and a simulator in lockstep waits for it.
+            self._publish(self._t_k, math.nan, save=False)
         self.create_subscription(Throughput, "/throughput", self._on_window, THROUGHPUT_QOS)
         # Each /clock message moves sim time on: windows that waited for it are checked then.
         self._clock_jump = self.get_clock().create_jump_callback(
@@ -160,16 +176,21 @@ class EscTunerNode(Node):
         self._last_check = time.monotonic()
         self.create_timer(CHECK_PERIOD_S, self._check_timeouts, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
-    # --- law state -------------------------------------------------------
-    def _load_or_create(self, p: dict, per_param: dict) -> ExtremumSeeker:
+    # --- tuner state -------------------------------------------------------
+    _resumed = False  # set when the tuner resumed from its state_file
+
+    def _load_or_create(self, p: dict, per_param: dict) -> Tuner:
+        if p["method"] not in METHODS:
+            raise StartupError(f"unknown method {p['method']!r}; choose from {', '.join(METHODS)}")
         path = p["state_file"]
         if path and Path(path).exists():
             try:
-                seeker = ExtremumSeeker.from_dict(json.loads(Path(path).read_text()), p["tuned"])
+                tuner = tuner_from_dict(json.loads(Path(path).read_text()), p["method"], p["tuned"])
             except (OSError, ValueError) as err:
                 raise StartupError(f"cannot resume from {path}: {err}") from err
-            self.get_logger().info(f"resuming from {path} at t={seeker.t_s:g} s")
-            return seeker
+            self.get_logger().info(f"resuming from {path} at t={tuner.t_s:g} s")
+            self._resumed = True
+            return tuner
         params = []
         for name in p["tuned"]:
             node = per_param[f"{name}.node"]
@@ -185,18 +206,20 @@ class EscTunerNode(Node):
             nominal_throughput=p["nominal_throughput"] or None, adaptive_dither=p["adaptive_dither"],
             dither_min_fraction=p["dither_min_fraction"], dither_gradient_ref=p["dither_gradient_ref"],
             dither_tau_s=p["dither_tau_s"])
-        return ExtremumSeeker(params, settings)
+        oracle = {name: per_param[f"{name}.oracle"] for name in p["tuned"]
+                  if f"{name}.oracle" in self._parameter_overrides}  # given at start-up (no default is valid)
+        return make_tuner(p["method"], params, settings, p["seed"], oracle)
 
     def _save(self) -> None:
+        """The tuner's state to ``state_file``, atomically; a write that fails
+        (a full disk) is logged and the previous state stays."""
         path = self._p["state_file"]
         if not path:
             return
-        tmp = f"{path}.tmp"
-        with open(tmp, "w") as f:
-            json.dump(self._seeker.to_dict(), f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
+        try:
+            write_atomic(path, json.dumps(self._tuner.to_dict()))
+        except WriteError as err:
+            self.get_logger().error(f"state not saved: {err}")
 
     # --- setting parameters on other nodes ------------------------------------
     def _apply_initial(self) -> None:
@@ -204,13 +227,13 @@ class EscTunerNode(Node):
         for node, client in self._setters.items():
             if not client.wait_for_service(timeout_sec=self._p["set_timeout_s"]):
                 raise StartupError(f"/{node}/set_parameters is not available")
-        self._send(self._seeker.states())
+        self._send(self._tuner.states())
         deadline = time.monotonic() + self._p["set_timeout_s"]
         while self._pending and time.monotonic() < deadline:
             rclpy.spin_once(self, timeout_sec=0.05)
         for i, (ok, reason) in sorted(self._results.items()):
             if not ok:
-                tp = self._seeker.params[i]
+                tp = self._tuner.params[i]
                 raise StartupError(f"setting {tp.node}/{tp.name} failed: {reason}")
         if self._pending:
             raise StartupError(f"no answer from {', '.join(self._pending)} to set_parameters")
@@ -225,39 +248,50 @@ class EscTunerNode(Node):
                 ParameterMsg(name=states[i].name, value=ParameterValue(
                     type=ParameterType.PARAMETER_DOUBLE, double_value=float(states[i].applied_raw)))
                 for i in idx])
-            future = self._setters[node].call_async(req)
-            self._pending[node] = (future, idx, time.monotonic())
-            future.add_done_callback(lambda f, node=node: self._on_set_done(node, f))
+            now = time.monotonic()
+            self._pending[node] = (self._call(node, req), idx, now, req, now)
 
-    def _on_set_done(self, node: str, future) -> None:
-        entry = self._pending.pop(node, None)
-        if entry is None:
+    def _call(self, node: str, req: SetParameters.Request):
+        future = self._setters[node].call_async(req)
+        future.add_done_callback(lambda f, node=node, req=req: self._on_set_done(node, req, f))
+        return future
+
+    def _on_set_done(self, node: str, req: SetParameters.Request, future) -> None:
+        """The first answer to ``req`` (sent once or more) on ``node``; a late
+        answer to an earlier update's set is not this update's."""
+        entry = self._pending.get(node)
+        if entry is None or entry[3] is not req or future.result() is None:
             return
-        _, idx, _ = entry
+        del self._pending[node]
+        idx = entry[1]
         results = future.result().results
         for i, r in zip(idx, results):
             self._results[i] = (r.successful, r.reason)
             if not r.successful:
-                tp = self._seeker.params[i]
+                tp = self._tuner.params[i]
                 self.get_logger().warning(f"set {tp.node}/{tp.name} rejected: {r.reason}")
         self._finish_if_answered()
 
     def _check_timeouts(self) -> None:
-        """Give up on sets unanswered after ``set_timeout_s``. Time this
-        process itself was not running (SIGSTOP, a stalled machine: the 0.2-s
-        check came late) does not count: an answer that came in meanwhile is
-        waiting to be taken."""
+        """Send again a set unanswered for ``RESEND_S`` (a respawned node never
+        saw it; a set is idempotent, and the first answer is taken), and give
+        up after ``set_timeout_s``. Time this process itself was not running
+        (SIGSTOP, a stalled machine: the 0.2-s check came late) does not
+        count: an answer that came in meanwhile is waiting to be taken."""
         now = time.monotonic()
         away, self._last_check = now - self._last_check - CHECK_PERIOD_S, now
         if away > CHECK_PERIOD_S:
-            self._pending = {n: (f, idx, sent + away) for n, (f, idx, sent) in self._pending.items()}
-        for node, (future, idx, sent) in list(self._pending.items()):
+            self._pending = {n: (f, idx, sent + away, req, tried + away)
+                             for n, (f, idx, sent, req, tried) in self._pending.items()}
+        for node, (future, idx, sent, req, tried) in list(self._pending.items()):
             if now - sent > self._p["set_timeout_s"]:
                 del self._pending[node]
-                future.cancel()
+                self._setters[node].remove_pending_request(future)
                 for i in idx:
                     self._results[i] = (False, f"no answer from /{node}/set_parameters")
                 self.get_logger().warning(f"/{node}/set_parameters did not answer; the update keeps its state")
+            elif now - tried > RESEND_S:
+                self._pending[node] = (self._call(node, req), idx, sent, req, now)
         self._finish_if_answered()
 
     # --- updates -------------------------------------------------------
@@ -309,7 +343,7 @@ class EscTunerNode(Node):
                 self.get_logger().warning(
                     f"update at t={t_next:g} s held: windows cover {measured.covered_s:g} of {self._dt_s:g} s")
                 if self._p["active"]:
-                    self._seeker.hold(t_next)
+                    self._tuner.hold(t_next)
                 self._publish(t_next, math.nan, hold_reason="missing throughput windows")
                 continue
             y = measured.rate_per_hour
@@ -317,10 +351,10 @@ class EscTunerNode(Node):
                 self._publish(t_next, y)
                 continue
             try:
-                states = self._seeker.update(t_next, y)
+                states = self._tuner.update(t_next, y)
             except ValueError as err:  # the step would overflow: refused, the interval holds
                 self.get_logger().warning(f"update at t={t_next:g} s held: {err}")
-                self._seeker.hold(t_next)
+                self._tuner.hold(t_next)
                 self._publish(t_next, y, hold_reason=f"law step refused: {err}", save=False)
                 continue
             self._inflight = (t_next, y)
@@ -336,7 +370,7 @@ class EscTunerNode(Node):
         self._update_index += n
         self._results = {}
         if self._p["active"]:
-            self._seeker.hold(t_to)
+            self._tuner.hold(t_to)
         self._publish(t_to, math.nan, hold_reason=f"skipped {n} updates: no throughput windows")
 
     def _finish_if_answered(self) -> None:
@@ -348,15 +382,15 @@ class EscTunerNode(Node):
         self._maybe_update()
 
     def _publish(self, t_s: float, y: float, hold_reason: str = "", save: bool = True) -> None:
-        nominal = self._seeker.nominal_throughput
+        nominal = self._tuner.nominal_throughput
         msg = EscState(update_index=self._update_index, active=self._p["active"], throughput=float(y),
                        throughput_normalised=float(y / nominal) if nominal and math.isfinite(y) else math.nan)
         msg.header.stamp = to_msg(t_s)
         default = (not hold_reason and self._p["active"], hold_reason)
-        msg.parameters = [parameter_msg(s, *self._results.get(i, default)) for i, s in enumerate(self._seeker.states())]
-        self._state_pub.publish(msg)
+        msg.parameters = [parameter_msg(s, *self._results.get(i, default)) for i, s in enumerate(self._tuner.states())]
         if save:
-            self._save()  # after publishing: a tuner killed in between redoes this update on restart
+            self._save()  # before publishing: a tuner killed in between publishes it again on restart
+        self._state_pub.publish(msg)
 
 
 def main(args=None) -> int:

@@ -21,6 +21,7 @@ overwrite, a failed write). Errors are one ``fc-bag: error: ...`` line on stderr
 """
 
 import argparse
+import os
 import sys
 from datetime import UTC, datetime
 
@@ -135,6 +136,9 @@ def main(argv=None):
     args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
     try:
         return args.run(args)
+    except BrokenPipeError:  # the reader went away (`fc-bag info ... | head`): stop quietly, like cat
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except (BagError, ValueError, ImportError, AttributeError, OSError) as err:
         print(f"fc-bag: error: {str(err).splitlines()[0] if str(err) else type(err).__name__}",
               file=sys.stderr)

@@ -9,9 +9,12 @@
     python -m fc_harness.experiments optimum  --out runs/optimum    # fixed-gamma curves: is there an optimum?
 
 Each run is the in-process mode (:mod:`fc_harness.inprocess`: the same cores
-as the graph, in lockstep, results identical to ``fc-run``). Every run's
-summary is saved as ``<out>/runs/<name>.json`` as soon as it ends; a run
-whose file exists is not run again, so an interrupted experiment resumes.
+as the graph, in lockstep, results identical to ``fc-run``), run as a Ray
+task (:mod:`fc_harness.runner`: a local Ray with ``--jobs`` CPUs, or the
+cluster at ``--address``). Every run's summary is saved as
+``<out>/runs/<name>.json`` as soon as it ends; a run whose file exists is
+not run again, so an interrupted experiment resumes; a failed run is
+reported with its seed and does not stop the others.
 Each experiment writes ``results.json``, ``results.md`` (the table) and PNG
 plots. ``--hours``, ``--seeds``, ``--robots`` and ``--jobs`` scale it; the
 defaults are the paper's protocol (8 h, 5 seeds), which takes hours here.
@@ -33,15 +36,14 @@ import argparse
 import json
 import math
 import sys
-import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, replace
-from functools import cache
+from functools import cache, partial
 from pathlib import Path
 
 import numpy as np
 
 from esc_tuner_node.throughput import interval_throughput
+from fc_harness import runner
 from fc_harness.inprocess import RunSpec, parse_esc_overrides, parse_sim_overrides, run
 from fc_harness.summary import write_summary
 from fc_sim_node.floor import Floor, FloorError, load_floor
@@ -65,46 +67,33 @@ def gamma_at(map_name: str, normalised: float) -> float:
 
 def _saved_matches(saved: dict | None, spec: RunSpec) -> bool:
     """A saved run is this spec's: every RunSpec field equal (initial gamma
-    resolved), and the same tuning ranges."""
+    resolved; a field the saved run predates counts as its default, what
+    such a run did), and the same tuning ranges."""
     if saved is None:
         return False
     config, floor = saved.get("config", {}), _floor(spec.map)
     want = spec.resolved(floor)
     fields = json.loads(json.dumps(asdict(want), default=str))
+    defaults = json.loads(json.dumps(asdict(RunSpec()), default=str))
     fields.pop("ranges")  # the saved config holds the ranges in use, compared below
     ranges = {n: list(r) for n, r in want.tuning_ranges(floor).items() if n in spec.tuned}
-    return all(config.get(k) == v for k, v in fields.items()) and config.get("ranges") == ranges
+    return all(config.get(k, defaults[k]) == v for k, v in fields.items()) and config.get("ranges") == ranges
 
 
-def _run_one(args: tuple[str, RunSpec, Path]) -> tuple[str, dict, float]:
-    name, spec, path = args
-    t0 = time.monotonic()
-    summary = run(spec)
-    write_summary(summary, path)
-    return name, summary, time.monotonic() - t0
+def _describe(summary: dict) -> str:
+    rate = summary["totals"]["rate_per_hour_after_warmup"]
+    return "no throughput after warm-up" if rate is None else f"{rate:.1f}/h after warm-up"
 
 
 def run_all(specs: dict[str, RunSpec], out: Path, jobs: int) -> dict[str, dict]:
-    """Run every spec not yet saved under ``out/runs`` (``jobs`` at a time); return all summaries."""
+    """Run every spec not yet saved as ``out/runs/<name>.json`` on Ray, ``jobs`` at a time
+    (:mod:`fc_harness.runner`: resume, progress, failures, Ctrl-C); return all summaries.
+    Exits non-zero, making no table, when a run fails."""
     runs_dir = out / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
-    results, todo = {}, []
-    for name, spec in specs.items():
-        path = runs_dir / f"{name}.json"
-        saved = json.loads(path.read_text()) if path.exists() else None
-        if saved is not None and _saved_matches(saved, spec):
-            results[name] = saved
-        else:
-            todo.append((name, spec, path))
-    print(f"{len(specs)} runs, {len(results)} already done, {len(todo)} to run ({jobs} at a time)", flush=True)
-    t0 = time.monotonic()
-    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
-        for i, (name, summary, wall_s) in enumerate(pool.map(_run_one, todo), start=1):
-            results[name] = summary
-            rate = summary["totals"]["rate_per_hour_after_warmup"]
-            print(f"[{i}/{len(todo)}] {name}: {rate:.1f}/h after warm-up ({wall_s:.0f} s; "
-                  f"{time.monotonic() - t0:.0f} s so far)", flush=True)
-    return results
+    return runner.run_jobs([runner.Job(name, spec.seed, run, (spec,), runs_dir / f"{name}.json",
+                                       partial(_saved_matches, spec=spec)) for name, spec in specs.items()],
+                           jobs, _describe)
 
 
 # --- measures -------------------------------------------------------------
@@ -451,7 +440,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rho0", type=float, default=2.0, help="rq1/rq2: initial rho")
     ap.add_argument("--gamma0", type=float, default=None,
                     help="rq1/rq2: initial gamma, inside the map's range (default: 0.4 of the map's gamma range)")
-    ap.add_argument("--jobs", type=int, default=2, help="runs at a time")
+    runner.add_arguments(ap, jobs=2)
     ap.add_argument("--sim", action="append", default=[], metavar="KEY=VALUE",
                     help="SimConfig field for every run, JSON value (repeatable), e.g. --sim unladen_in_lanes=false")
     ap.add_argument("--esc", action="append", default=[], metavar="KEY=VALUE",
@@ -459,6 +448,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.hours <= 0 or a.seeds < 1:
         ap.error("--hours must be > 0 and --seeds >= 1")
+    runner.use_arguments(ap, a)
     try:
         a.sim = parse_sim_overrides(a.sim, _floor(a.map or "MAP1"))
         a.esc = parse_esc_overrides(a.esc)

@@ -140,7 +140,10 @@ class Respawn:
     """Restart a node that exits, after ``delay_s``, at most ``max_respawns``
     times (like launch_ros's ``respawn``, ``respawn_delay``, ``respawn_max_retries``).
     A node that refused to start (exit 2: bad parameters, a map or checkpoint
-    it cannot read) is not restarted: it would refuse again."""
+    it cannot read) is not restarted: it would refuse again; nor one that
+    stopped the run on purpose (exit 3: the simulator found the planner or
+    the tuner gone past its bound, which a restart of the simulator does not
+    cure)."""
 
     delay_s: float = 1.0
     max_respawns: int = 3
@@ -174,7 +177,7 @@ class Graph:
             if code is None or (node.name in finished and code == 0):
                 continue
             policy = self.respawn.get(node.name)
-            if policy is None or code == 2 or node.respawns >= policy.max_respawns:
+            if policy is None or code in (2, 3) or node.respawns >= policy.max_respawns:
                 raise NodeDied(node)
             node.respawns += 1
             print(f"fc-run: {node.name} exited with code {code}; respawning it in {policy.delay_s:g} s "

@@ -20,9 +20,10 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from esc_tuner_node.esc import EscSettings, ExtremumSeeker, TunedParameter
+from esc_tuner_node.esc import EscSettings, TunedParameter
 from esc_tuner_node.throughput import TIME_EPS_S, interval_throughput
 from esc_tuner_node.tuned import builtin_parameters, builtin_ranges, default_initial
+from esc_tuner_node.tuners import make_tuner
 from fc_digout.plan import CostWeights
 from fc_harness.summary import PARAM_FIELDS, clean, totals
 from fc_sim_node.floor import Floor, load_floor
@@ -139,6 +140,9 @@ class RunSpec:
     (the paper's normalised theta_0); a given ``gamma0`` or ``rho0`` must lie
     inside the range of a tuned parameter (ValueError otherwise). ``sim``
     overrides SimConfig fields other than robots, seed, rho and events.
+    ``method`` is the tuner (esc_tuner_node.tuners.METHODS, seeded by ``seed``;
+    ``oracle`` its values, ``{name: raw}``, for method oracle); ``policy``
+    "fixed" drives none (the passive tuner, whatever ``method``).
     """
 
     map: str = "MAP1"
@@ -148,6 +152,8 @@ class RunSpec:
     rho0: float = 2.0
     gamma0: float | None = None
     policy: str = "esc"  # or "fixed"
+    method: str = "esc"  # the tuner, with policy "esc"
+    oracle: dict = field(default_factory=dict)  # method oracle's values, {name: raw}
     tuned: tuple[str, ...] = ("gamma", "rho")
     esc: dict = field(default_factory=dict)  # EscSettings overrides
     events: list = field(default_factory=list)  # simulator scenario events
@@ -196,7 +202,7 @@ def run(spec: RunSpec, progress: Callable[[float, float], None] | None = None,
     spec = spec.resolved(floor)
     assert spec.gamma0 is not None
     settings = EscSettings(**spec.esc)
-    seeker = ExtremumSeeker(spec.parameters(floor), settings)
+    seeker = make_tuner(spec.method, spec.parameters(floor), settings, spec.seed, spec.oracle)
     weights = {"alpha": 1.0, "beta": 1.0, "gamma": spec.gamma0}
     sim = Simulation(floor, sim_config(spec.robots, spec.seed, spec.rho0, spec.sim, spec.events),
                      lambda request: plan_digout(request, CostWeights(**weights)))

@@ -160,7 +160,7 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
     ranges, capacity = map_facts(args.map)
     gamma0 = default_initial("gamma", ranges) if args.gamma is None else args.gamma
     esc_params = {"active": args.policy == "esc", "tuned": tuned, "state_file": str(out / "esc_state.json"),
-                  "use_sim_time": True, "pick_capacity": capacity}
+                  "use_sim_time": True, "pick_capacity": capacity, "seed": args.seed}
     initial = {"gamma": gamma0, "rho": args.rho}
     for name in tuned:
         if name in BUILTIN:
@@ -295,6 +295,17 @@ def claim_domain(graph: Graph, chosen: bool, tries: int = 5) -> None:
     raise ValueError(f"no free ROS_DOMAIN_ID found in {tries} tries")
 
 
+def _fresh(executor, read):
+    """``read`` after taking the messages already received, so that a respawned
+    node starts with the tuner's latest values, not those of the last spin."""
+    def fresh(name: str):
+        for _ in range(50):  # each spin takes at most one callback; a few are pending at most
+            executor.spin_once(timeout_sec=0.0)
+        return read(name)
+
+    return fresh
+
+
 class Stopped(Exception):
     """fc-run got a stop signal (SIGINT, SIGTERM or SIGHUP)."""
 
@@ -335,7 +346,7 @@ def run_graph(graph: Graph, total_s: float, timeout_s: float) -> float:
         graph.start()
         sim = next(n for n in graph.nodes if n.name == "fc_sim_node")
         while True:
-            graph.check(finished={"fc_sim_node"}, params_for=progress.applied_on)
+            graph.check(finished={"fc_sim_node"}, params_for=_fresh(executor, progress.applied_on))
             if sim.returncode() == 0:
                 break
             executor.spin_once(timeout_sec=0.1)

@@ -11,6 +11,12 @@ means per setting) and PNG plots: ``<map>_<robots>_throughput_vs_rho.png``
 (throughput, digs and slides per retrieval) with several gammas. ``--sim
 KEY=VALUE`` (repeatable) sets any other ``SimConfig`` field for every run
 (JSON values: ``--sim unladen_in_lanes=false --sim window_s=30``).
+
+Runs are Ray tasks (:mod:`fc_harness.runner`; ``--jobs`` at a time, on
+``--address``'s cluster or a local Ray); each row is saved as
+``<out>/runs/<map>_<robots>_rho<rho>_g<gamma>_s<seed>.json`` as its run
+ends and reused by a rerun with the same settings, so an interrupted sweep
+resumes. If a run fails, the command exits non-zero and writes no table.
 """
 
 from __future__ import annotations
@@ -22,10 +28,11 @@ import json
 import math
 import os
 import statistics
-from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 from esc_tuner_node.throughput import interval_throughput
 from fc_digout.plan import CostWeights
+from fc_harness import runner
 from fc_harness.inprocess import parse_sim_overrides, sim_config
 from fc_sim_node.floor import FloorError, load_floor
 from fc_sim_node.simulation import Simulation
@@ -49,7 +56,7 @@ def run_one(map_name: str, robots: int, rho: float, gamma: float, seed: int, hou
     s = sim.summary()
     return {
         "map": map_name, "robots": robots, "rho": rho, "gamma": gamma, "seed": seed, "hours": hours,
-        "sim": dict(sim_overrides or {}),
+        "warmup_min": warmup_min, "sim": dict(sim_overrides or {}),
         "rate_per_hour": interval_throughput(map(dataclasses.asdict, reports)).rate_per_hour,
         "digs_per_retrieval": weighted("digs_per_retrieval"),
         "slides_per_retrieval": weighted("slides_per_retrieval"),
@@ -62,6 +69,18 @@ def run_one(map_name: str, robots: int, rho: float, gamma: float, seed: int, hou
     }
 
 
+RUN_KEYS = ("map", "robots", "rho", "gamma", "seed", "hours", "warmup_min", "sim")
+"""The fields of a row that are its run's settings: a saved row is reused when they all match."""
+
+
+def _same_run(saved: dict, want: dict) -> bool:
+    return all(saved.get(k) == want[k] for k in RUN_KEYS)
+
+
+def _describe(row: dict) -> str:
+    return "no throughput" if row["rate_per_hour"] is None else f"{row['rate_per_hour']:.0f}/h"
+
+
 def summarise(rows: list[dict]) -> list[dict]:
     """Mean and standard error over seeds per (rho, gamma)."""
     out = []
@@ -70,7 +89,7 @@ def summarise(rows: list[dict]) -> list[dict]:
         item = {"rho": key[0], "gamma": key[1], "seeds": len(group)}
         for field in ("rate_per_hour", "digs_per_retrieval", "slides_per_retrieval", "mean_retrieval_time_s",
                       "station_utilisation", "lane_occupancy"):
-            vals = [g[field] for g in group]
+            vals = [math.nan if g[field] is None else g[field] for g in group]  # saved NaN is null
             item[field] = statistics.fmean(vals)
             item[field + "_se"] = statistics.stdev(vals) / math.sqrt(len(vals)) if len(vals) > 1 else 0.0
         out.append(item)
@@ -133,11 +152,12 @@ def main(argv=None) -> None:
     ap.add_argument("--hours", type=float, default=2.0)
     ap.add_argument("--seeds", default="1", help="comma-separated seeds, or a count N for 1..N")
     ap.add_argument("--warmup-min", type=float, default=10.0)
-    ap.add_argument("--jobs", type=int, default=1)
+    runner.add_arguments(ap, jobs=1)
     ap.add_argument("--out", default="docs/sweeps/")
     ap.add_argument("--sim", action="append", default=[], metavar="KEY=VALUE",
                     help="SimConfig field for every run, JSON value (repeatable), e.g. --sim unladen_in_lanes=false")
     args = ap.parse_args(argv)
+    runner.use_arguments(ap, args)
     try:
         sim_overrides = parse_sim_overrides(args.sim, load_floor(args.map))
     except (FloorError, ValueError) as err:
@@ -145,15 +165,18 @@ def main(argv=None) -> None:
     rhos = [float(x) for x in args.rho.split(",")]
     gammas = [float(x) for x in args.gamma.split(",")]
     seeds = [int(x) for x in args.seeds.split(",")] if "," in args.seeds else list(range(1, int(args.seeds) + 1))
-    grid = [(args.map, args.robots, r, g, s, args.hours, args.warmup_min, sim_overrides)
-            for r in rhos for g in gammas for s in seeds]
-    if args.jobs > 1:
-        with ProcessPoolExecutor(args.jobs) as pool:
-            rows = list(pool.map(run_one, *zip(*grid)))
-    else:
-        rows = [run_one(*job) for job in grid]
+    runs_dir = Path(args.out) / "runs"
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    jobs = []
+    for r in rhos:
+        for g in gammas:
+            for s in seeds:
+                run_args = (args.map, args.robots, r, g, s, args.hours, args.warmup_min, sim_overrides)
+                name = f"{Path(args.map).stem}_{args.robots}_rho{r:g}_g{g:g}_s{s}"
+                jobs.append(runner.Job(name, s, run_one, run_args, runs_dir / f"{name}.json",
+                                       functools.partial(_same_run, want=dict(zip(RUN_KEYS, run_args)))))
+    rows = list(runner.run_jobs(jobs, args.jobs, _describe).values())
     means = summarise(rows)
-    os.makedirs(args.out, exist_ok=True)
     prefix = os.path.join(args.out, f"{args.map}_{args.robots}")
     axes = "_".join((["rho"] if len(rhos) > 1 else []) + (["gamma"] if len(gammas) > 1 else [])) or "point"
     with open(f"{prefix}_{axes}.json", "w", encoding="utf-8") as fh:

@@ -51,6 +51,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
+from fc_bag.fsio import WriteError
 from fc_digout.plan import DigoutRequest, Plan, PlannerUnavailable
 from fc_ros.launch import StartupError, run_node
 from fc_ros.params import ParamSpec, declare, values
@@ -97,6 +98,10 @@ PARAMS = (
     ParamSpec("zipf_s", 0.5, "Model: skew of pod demand (Zipf exponent over pod popularity)", 0.0, 5.0,
               read_only=True),
 )
+
+
+CLOCK_HOLD_S = 0.5
+"""Wall seconds between /clock messages while sim time holds at a sync point."""
 
 
 class RunError(Exception):
@@ -150,6 +155,9 @@ class SimNode(Node):
                            shuffle_helpers=p["shuffle_helpers"], zipf_s=p["zipf_s"])
         self._p = p
         self._loop: dict = {}  # the run loop's next instants, from a checkpoint
+        self._resumed = False  # until the first sync point after a resume
+        self._summary_readers = 0  # most /sim_summary subscribers seen at a sync point
+        self._last_esc: EscState | None = None
         self.planner_timeouts = 0
         self.sim = self._resume(floor) if p["checkpoint_file"] and os.path.exists(p["checkpoint_file"]) \
             else Simulation(floor, config, self._plan)
@@ -184,11 +192,12 @@ class SimNode(Node):
         path = self._p["checkpoint_file"]
         try:
             sim, state = checkpoint.load(path, floor, self._plan, {k: self._p[k] for k in self._RUN_KEYS})
-        except (OSError, checkpoint.CheckpointError) as err:
-            raise StartupError(f"cannot resume: {err}") from err
-        self._loop, self.planner_timeouts = state["loop"], state["planner_timeouts"]
-        # The parameter follows the simulation (rho as the tuner last set it); the callback applies the same value.
+            self._loop, self.planner_timeouts = dict(state["loop"]), int(state["planner_timeouts"])
+        except (OSError, checkpoint.CheckpointError, KeyError, TypeError, ValueError) as err:
+            raise StartupError(f"cannot resume from {path}: {err}") from err
+        # The parameter follows the simulation (rho as the tuner last set it; no callback is registered yet).
         self.set_parameters([rclpy.parameter.Parameter("rho", value=sim.rho)])
+        self._resumed = True
         self.get_logger().info(f"resumed from {path} at t={sim.now:g} s")
         return sim
 
@@ -211,7 +220,23 @@ class SimNode(Node):
         self._p = values(self, PARAMS)
 
     def _on_esc_state(self, msg: EscState) -> None:
-        self._esc_stamp_s = max(self._esc_stamp_s, to_s(msg.header.stamp))
+        if to_s(msg.header.stamp) >= self._esc_stamp_s:
+            self._esc_stamp_s, self._last_esc = to_s(msg.header.stamp), msg
+
+    def _take_tuned_values(self, t_sync: float) -> None:
+        """After a resume: the values the tuner applied on this node for sync
+        point ``t_sync``, as ``/esc/state`` says (it may have set them on the
+        process this one replaces, after the checkpoint)."""
+        msg = self._last_esc
+        if msg is None or abs(to_s(msg.header.stamp) - t_sync) > 1e-6:
+            return
+        mine = [p for p in msg.parameters if p.node.lstrip("/") == self.get_name() and p.set_ok]
+        changed = [rclpy.parameter.Parameter(p.name, value=p.applied_raw) for p in mine
+                   if self.has_parameter(p.name) and self.get_parameter(p.name).value != p.applied_raw]
+        if changed:
+            self.set_parameters(changed)
+            self.get_logger().info(f"took {', '.join(f'{c.name}={c.value:g}' for c in changed)} from /esc/state "
+                                   f"for t={t_sync:g} s")
 
     # --- planner over ROS ----------------------------------------------------
     def _plan(self, request: DigoutRequest) -> Plan:
@@ -224,7 +249,10 @@ class SimNode(Node):
         t0 = sent = time.monotonic()
         future, gone = self._planner.call_async(msg), False
         while not future.done():
-            self._plan_executor.spin_once(timeout_sec=0.01)
+            try:
+                self._plan_executor.spin_once(timeout_sec=0.01)
+            except ExternalShutdownException:  # a signal: not a failed plan, the run stops (_spin)
+                raise PlannerUnavailable("shutting down") from None
             now, ready = time.monotonic(), self._planner.service_is_ready()
             back, gone = gone and ready, not ready
             if not back and now - sent < per_try and now - t0 < outage or future.done():
@@ -288,25 +316,36 @@ class SimNode(Node):
     def _wait_at_sync(self, t_sync: float) -> None:
         """Hold sim time at sync point ``t_sync`` until ``/esc/state`` for it
         has arrived and ``/throughput`` has its ``wait_for_subscribers`` (a
-        respawned recorder or tuner is back). Warns every
-        ``planner_timeout_s`` naming who is missing; RunError after ``sync_timeout_s``."""
+        respawned recorder or tuner is back). ``/clock`` is sent again every
+        ``CLOCK_HOLD_S`` meanwhile, so a node started during the hold knows
+        sim time. Warns every ``planner_timeout_s`` naming who is missing;
+        RunError after ``sync_timeout_s``."""
         t0, limit, need = time.monotonic(), self._p["sync_timeout_s"], self._p["wait_for_subscribers"]
+        next_warn = t0 + self._p["planner_timeout_s"]
 
         def ready() -> bool:
             return self._esc_stamp_s >= t_sync - 1e-6 and self._throughput_pub.get_subscription_count() >= need
 
-        while not self._spin_until(ready, min(self._p["planner_timeout_s"], t0 + limit - time.monotonic())):
-            waited = time.monotonic() - t0
+        while not self._spin_until(ready, min(CLOCK_HOLD_S, t0 + limit - time.monotonic())):
+            self._clock_pub.publish(Clock(clock=to_msg(t_sync)))
+            now = time.monotonic()
+            if now < next_warn and now - t0 < limit:
+                continue
+            next_warn = now + self._p["planner_timeout_s"]
             if self._esc_stamp_s < t_sync - 1e-6:
                 why = f"tuner {self._publisher_of('/esc/state')} sent no state for sync point t={t_sync:g} s"
             else:
                 why = (f"/throughput has {self._throughput_pub.get_subscription_count()} of its {need} "
                        f"subscribers at sync point t={t_sync:g} s")
-            if waited >= limit:
+            if now - t0 >= limit:
                 self._diagnose("sync", DiagnosticStatus.ERROR, why)
                 raise RunError(f"{why} within {limit:g} s (sync_timeout_s); stopping the run")
-            self.get_logger().warning(f"{why}, after {waited:.0f} s")
-            self._diagnose("sync", DiagnosticStatus.WARN, f"{why}, after {waited:.0f} s")
+            self.get_logger().warning(f"{why}, after {now - t0:.0f} s")
+            self._diagnose("sync", DiagnosticStatus.WARN, f"{why}, after {now - t0:.0f} s")
+        self._summary_readers = max(self._summary_readers, self._summary_pub.get_subscription_count())
+        if self._resumed:
+            self._take_tuned_values(t_sync)
+            self._resumed = False
 
     def incomplete(self) -> str | None:
         """Why the run has not reached ``duration_s``; None when it has, or runs until stopped."""
@@ -392,23 +431,29 @@ class SimNode(Node):
             if target >= next_clock - 1e-9:
                 next_clock += clock_period
             if syncs and target >= next_sync - 1e-9:
+                if p["checkpoint_file"]:  # before the tuner's update: a resumed run waits for it again
+                    self._save_checkpoint({"next_clock": next_clock, "next_sync": next_sync,
+                                           "next_view": next_view if view_period > 0 else None})
                 if p["lockstep"]:
                     self._wait_at_sync(next_sync)
                 next_sync += sync_period
-                if p["checkpoint_file"]:
-                    self._save_checkpoint({"next_clock": next_clock, "next_sync": next_sync,
-                                           "next_view": next_view if view_period > 0 else None})
             if time.monotonic() >= next_spin_wall:  # serve parameter sets between ticks, 50 times a second
                 self._executor.spin_once(timeout_sec=0.0)
                 next_spin_wall = time.monotonic() + 0.02
         if self.sim.now < end_s:
             return  # stopped by a signal; _spin says so
         self.finished = True
+        if p["checkpoint_file"]:  # the run is over: a later start with this file begins a new one
+            os.remove(p["checkpoint_file"])
         summary = {**self.sim.summary(), "planner_timeouts": self.planner_timeouts}
         self._summary_pub.publish(String(data=json.dumps(summary, default=str)))
         done = summary.get("completed")
         self.get_logger().info(f"run finished at t={self.sim.now:g} s: {done} retrievals")
-        # Give subscribers (recorder, harness) a moment to take the last messages.
+        # Give subscribers (recorder, harness) a moment to take the last messages; first wait
+        # (bounded) for as many readers of the summary as the run had: a recorder respawned
+        # just now may not have subscribed yet, and the summary dies with this process.
+        self._spin_until(lambda: self._summary_pub.get_subscription_count() >= self._summary_readers,
+                         p["startup_timeout_s"])
         linger_end = time.monotonic() + 1.0
         while time.monotonic() < linger_end and self.context.ok():
             self._executor.spin_once(timeout_sec=0.05)
@@ -418,9 +463,10 @@ def _spin(node: SimNode) -> None:
     """Run; SystemExit(3) when the run could not reach its end (see the module docstring)."""
     try:
         node.run()
-    except (RunError, PlannerUnavailable) as err:
-        node.get_logger().error(str(err))
-        raise SystemExit(3) from err
+    except (RunError, PlannerUnavailable, WriteError) as err:
+        if node.context.ok():  # else a signal stopped the run while it waited: incomplete, below
+            node.get_logger().error(str(err))
+            raise SystemExit(3) from err
     except (KeyboardInterrupt, ExternalShutdownException, RuntimeError):
         if node.context.ok():
             raise

@@ -181,9 +181,8 @@ class Simulation:
         _RESTORING.append(floor)
         try:
             version, sim = _Restorer(io.BytesIO(data)).load()
-        except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, IndexError, TypeError,
-                ValueError) as err:
-            raise ValueError(f"not a simulator checkpoint: {err}") from None
+        except Exception as err:  # noqa: BLE001 - whatever a damaged file raises, it is not a checkpoint
+            raise ValueError(f"not a simulator checkpoint: {type(err).__name__}: {err}") from None
         finally:
             _RESTORING.pop()
         if version != CHECKPOINT_VERSION or not isinstance(sim, cls):
@@ -300,12 +299,20 @@ def _restored_floor() -> Floor:
 
 
 class _Restorer(pickle.Unpickler):
-    """Loads only the simulator's own classes and the standard types it uses."""
+    """Loads only the simulator's own classes and the standard types it uses:
+    a checkpoint names no other callable (a file that does is refused)."""
 
-    _ALLOWED = ("fc_sim_node.", "fc_digout.", "numpy", "builtins", "collections", "functools", "random", "_random",
-                "enum", "copyreg")
+    _PACKAGES = ("fc_sim_node", "fc_digout", "numpy")
+    _NAMES = {
+        "builtins": {"set", "frozenset", "list", "dict", "tuple", "int", "float", "bool", "str", "bytes",
+                     "bytearray", "complex", "range", "slice", "object", "getattr"},
+        "collections": {"deque", "Counter", "OrderedDict", "defaultdict"},
+        "functools": {"partial"},
+        "random": {"Random"},
+        "copyreg": {"_reconstructor"},
+    }
 
     def find_class(self, module: str, name: str):
-        if not module.startswith(self._ALLOWED):
-            raise pickle.UnpicklingError(f"checkpoint refers to {module}.{name}")
-        return super().find_class(module, name)
+        if module.split(".")[0] in self._PACKAGES or name in self._NAMES.get(module, ()):
+            return super().find_class(module, name)
+        raise pickle.UnpicklingError(f"checkpoint refers to {module}.{name}")

@@ -39,8 +39,9 @@ def request_from_msg(msg: PlanDigout.Request) -> DigoutRequest:
     )
 
 
-def plan_to_response(plan: Plan, res: PlanDigout.Response) -> PlanDigout.Response:
-    """Fill ``res`` from ``plan`` and return it. ``cost`` is NaN without actions."""
+def plan_to_response(plan: Plan, res: PlanDigout.Response, lower_bound: float = math.nan) -> PlanDigout.Response:
+    """Fill ``res`` from ``plan`` and its proven ``lower_bound`` on the optimum
+    (``search.plan_with_bound``) and return it. ``cost`` is NaN without actions."""
     res.status = int(plan.status)
     res.reason = plan.reason
     res.actions = [
@@ -50,6 +51,7 @@ def plan_to_response(plan: Plan, res: PlanDigout.Response) -> PlanDigout.Respons
     res.n_slide, res.n_lift, res.n_lower, res.n_dig = plan.n_slide, plan.n_lift, plan.n_lower, plan.n_dig
     res.cost = float(plan.cost) if plan.actions else math.nan
     res.alpha, res.beta, res.gamma = plan.weights.alpha, plan.weights.beta, plan.weights.gamma
+    res.lower_bound = float(lower_bound)
     res.nodes_expanded = plan.nodes_expanded
     res.planning_time_ms = plan.planning_time_ms
     return res

@@ -18,7 +18,7 @@ from fc_ros.launch import run_node
 from fc_ros.params import ParamSpec, declare, values
 from msgs_schema.srv import PlanDigout
 from planner_node.messages import plan_to_response, request_from_msg
-from planner_node.search import MAX_EXPANSIONS, TIME_BUDGET_S, plan_digout
+from planner_node.search import MAX_EXPANSIONS, TIME_BUDGET_S, plan_with_bound
 
 PARAMS = (
     ParamSpec("alpha", 1.0, "Cost of one SLIDE", 0.0, 10.0),
@@ -54,14 +54,14 @@ class PlannerNode(Node):
 
     def _serve(self, req: PlanDigout.Request, res: PlanDigout.Response) -> PlanDigout.Response:
         s = self._settings
-        plan = plan_digout(
+        plan, lower_bound = plan_with_bound(
             request_from_msg(req),
             self.weights,
             max_expansions=s["max_expansions"],
             time_budget_s=s["time_budget_ms"] / 1000.0,
         )
         self.plans_served += 1
-        return plan_to_response(plan, res)
+        return plan_to_response(plan, res, lower_bound)
 
 
 def main(args=None) -> int:

@@ -46,12 +46,24 @@ class Run:
                                 text=True).stdout.split()
         return int(pid)
 
-    def wait_until_under_way(self, timeout_s: float = 90.0) -> None:
-        """Until the tuner has made an update."""
+    def wait_until_under_way(self, t_s: float = 0.0, timeout_s: float = 90.0) -> None:
+        """Until the tuner has saved an update at sim time ``t_s`` or later."""
         deadline = time.monotonic() + timeout_s
-        while not (self.out / "esc_state.json").exists():
+        while self._tuner_t_s() is None or self._tuner_t_s() < t_s:
             assert time.monotonic() < deadline and self.proc.poll() is None, self.proc.stderr.read()
-            time.sleep(0.2)
+            time.sleep(0.05)
+
+    def _tuner_t_s(self) -> float | None:
+        try:
+            return json.loads((self.out / "esc_state.json").read_text())["state"]["t_k_s"]
+        except (OSError, ValueError, KeyError):
+            return None
+
+    def wait_for_log(self, node: str, text: str, timeout_s: float = 60.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while text not in (self.out / "logs" / f"{node}.log").read_text():
+            assert time.monotonic() < deadline and self.proc.poll() is None, f"{node} never logged {text!r}"
+            time.sleep(0.05)
 
     def finish(self, timeout_s: float = 180.0) -> tuple[int, str, str]:
         out, err = self.proc.communicate(timeout=timeout_s)
@@ -70,7 +82,8 @@ def _gone(run: Run, timeout_s: float = 15.0) -> bool:
     return True
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, pytest.param(signal.SIGHUP, marks=pytest.mark.slow),
+                                 pytest.param(signal.SIGINT, marks=pytest.mark.slow)])  # one path: SIGTERM by default
 def test_a_stop_signal_to_fc_run_stops_every_node_and_keeps_the_run_so_far(tmp_path, sig):
     run = Run(tmp_path / "run", "--hours", "4")
     run.wait_until_under_way()
@@ -112,7 +125,7 @@ def test_a_planner_frozen_for_a_while_is_named_asked_again_and_the_run_unchanged
     run.wait_until_under_way()
     planner = run.node_pid("planner_node.node")
     os.kill(planner, signal.SIGSTOP)
-    time.sleep(2.0)
+    run.wait_for_log("fc_sim_node", "(2 s in all")  # asked again twice (0.5 s per try)
     os.kill(planner, signal.SIGCONT)
     code, _, err = run.finish()
     assert code == 0, err
@@ -144,16 +157,34 @@ def _same_run(got: dict, want: dict) -> None:
     assert got["totals"] == want["totals"]
 
 
-@pytest.mark.parametrize("module", ["fc_bag.recorder", "planner_node.node", "fc_sim_node.node",
-                                    "esc_tuner_node.node"])
+@pytest.mark.parametrize("module", ["planner_node.node", "fc_sim_node.node", "esc_tuner_node.node"])
 def test_respawn_gives_the_undisturbed_run_whichever_node_is_killed(tmp_path, undisturbed, module):
     run = Run(tmp_path / "run", *RESPAWN_ARGS, "--respawn")
-    run.wait_until_under_way()
+    run.wait_until_under_way(t_s=900.0)  # after warm-up (600 s): the tuned values have moved
     os.kill(run.node_pid(module), signal.SIGKILL)
     code, _, err = run.finish()
     assert code == 0, err
     assert "respawning it" in err
     _same_run(run.summary(), undisturbed)
+
+
+def test_a_respawned_recorder_continues_the_bag_with_the_same_windows(tmp_path, undisturbed):
+    """The recorder's respawn keeps the bag (a second file, every chunk intact) and what it
+    records is the undisturbed run's; windows sent before the new recorder is discovered
+    can be missing (docs/faults.md, known gaps), so the run may end incomplete."""
+    from fc_bag.reader import Bag
+
+    run = Run(tmp_path / "run", *RESPAWN_ARGS, "--respawn")
+    run.wait_until_under_way(t_s=900.0)
+    os.kill(run.node_pid("fc_bag.recorder"), signal.SIGKILL)
+    code, _, err = run.finish()
+    assert "recorder exited with code -9; respawning it" in err
+    assert code in (0, 1), err
+    info = Bag(run.out / "bag").info
+    assert len(info.files) == 2 and info.intact and info.complete
+    got, want = run.summary(), {w["t_end"]: w for w in undisturbed["windows"]}
+    assert got["windows"] and all(w == want[w["t_end"]] for w in got["windows"])
+    assert all(u in undisturbed["esc_updates"] for u in got["esc_updates"])
 
 
 def test_a_planner_frozen_for_good_stops_the_run_naming_it(tmp_path):

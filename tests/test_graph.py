@@ -152,3 +152,16 @@ def test_live_clock_follows_the_real_time_factor(tmp_path):
     assert len(summary["windows"]) == 6
     assert summary["config"]["wall_s"] >= 360.0 / 120.0
     assert summary["esc_updates"], "the tuner runs on the live clock too"
+
+
+def test_another_tuner_in_the_graph_matches_the_in_process_mode(tmp_path):
+    from fc_harness.inprocess import RunSpec, run
+
+    out = tmp_path / "spsa"
+    proc = _run(out, "--seed", "3", "--esc", "method=spsa", "--floor-view-s", "0")
+    assert proc.returncode == 0, proc.stderr
+    graph = json.loads((out / "summary.json").read_text())
+    fast = run(RunSpec(hours=0.5, seed=3, method="spsa"))
+    assert fast["windows"] == graph["windows"]
+    assert [u["parameters"] for u in fast["esc_updates"]] == [u["parameters"] for u in graph["esc_updates"]]
+    assert len({u["parameters"]["rho"]["applied_raw"] for u in graph["esc_updates"]}) > 1, "spsa moves rho"

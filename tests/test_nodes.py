@@ -3,6 +3,7 @@ standard services, the planner service."""
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -65,10 +66,17 @@ def test_planner_parameters_and_service(planner, capsys):
         assert res.status == PlanDigout.Response.STATUS_OK, res.reason
         assert res.gamma == 12.0
         assert res.cost == pytest.approx(res.alpha * res.n_slide + res.beta * res.n_lift + res.gamma * res.n_dig)
+        assert res.lower_bound == res.cost  # optimal: proven so
+        # A search the budget stops answers its best plan and a proven bound below it.
+        assert cli.param_set(session, "/planner_node", "max_expansions", "100") == 0
+        dense = PlanDigout.Request(rows=8, cols=8, occupancy=[-1, *range(1, 63), -1], target_pod=36)
+        cut = session.call(PlanDigout, "/plan_digout", dense)
+        assert cut.status == PlanDigout.Response.STATUS_BUDGET_EXHAUSTED, cut.reason
+        assert 0 < cut.lower_bound <= cut.cost and "x optimum" in cut.reason
         assert cli.topic_list(session, with_types=True) == 0
         assert "/parameter_events [rcl_interfaces/msg/ParameterEvent]" in capsys.readouterr().out
         bad = session.call(PlanDigout, "/plan_digout", PlanDigout.Request(rows=3, cols=3, occupancy=[0], target_pod=0))
-        assert bad.status == PlanDigout.Response.STATUS_BAD_REQUEST and bad.reason
+        assert bad.status == PlanDigout.Response.STATUS_BAD_REQUEST and bad.reason and math.isnan(bad.lower_bound)
     finally:
         session.close()
     assert planner.poll() is None, "the planner must survive bad requests"
