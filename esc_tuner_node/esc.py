@@ -201,39 +201,23 @@ class ParameterState:
     gradient: float
 
 
-class ExtremumSeeker:
-    """The discrete ESC law for ``params`` (see the module docstring).
+class TunerBase:
+    """What every tuner shares (the ESC law here, the others in
+    :mod:`esc_tuner_node.tuners`): its parameters, checked non-empty and
+    unique by ``node/name`` (ValueError), its settings, the interval now in
+    force and the nominal throughput. Subclasses give :meth:`states`."""
 
-    Raises ValueError for no parameters, two parameters with the same
-    ``node/name`` or the same omega (their demodulations would cross-talk),
-    or an integer parameter whose raw dither amplitude is below 0.5 (the
-    rounded value would never move, so the law would see no gradient).
-    """
-
-    def __init__(self, params: Sequence[TunedParameter], settings: EscSettings = EscSettings(),
-                 t_start_s: float = 0.0) -> None:
+    def __init__(self, params: Sequence[TunedParameter], settings: EscSettings, t_start_s: float) -> None:
         params = tuple(params)
         if not params:
             raise ValueError("need at least one tuned parameter")
         keys = [(p.node, p.name) for p in params]
         if len(set(keys)) != len(keys):
             raise ValueError(f"duplicate parameters in {keys}")
-        if len({p.omega for p in params}) != len(params):
-            raise ValueError("tuned parameters need distinct dither frequencies omega")
-        for p in params:
-            if p.integer and settings.amplitude * (p.upper - p.lower) < 0.5:
-                raise ValueError(f"integer parameter {p.node}/{p.name}: dither amplitude "
-                                 f"{settings.amplitude * (p.upper - p.lower):g} < 0.5 never changes the rounded value")
         self.params = params
         self.settings = settings
         self._t_start_s = _finite(t_start_s, "t_start_s")
         self._t_k = self._t_start_s
-        self._theta_hat = [p.normalise(p.initial) for p in params]
-        self._xi = [0.0] * len(params)
-        self._xi_lp = [0.0] * len(params)
-        self._envelope = [1.0] * len(params)
-        self._y_hp = 0.0
-        self._y_prev: float | None = None
         self._y_nom = settings.nominal_throughput
 
     @property
@@ -250,9 +234,39 @@ class ExtremumSeeker:
         """True while the interval now in force is warm-up (theta_0 held)."""
         return self._t_k < self._t_start_s + self.settings.warmup_s - _TIME_EPS_S
 
+    def states(self) -> list[ParameterState]:
+        raise NotImplementedError
+
     def applied(self) -> list[float]:
         """Raw values to set now (integer parameters rounded), in ``params`` order."""
         return [s.applied_raw for s in self.states()]
+
+
+class ExtremumSeeker(TunerBase):
+    """The discrete ESC law for ``params`` (see the module docstring).
+
+    Raises ValueError for no parameters, two parameters with the same
+    ``node/name`` or the same omega (their demodulations would cross-talk),
+    or an integer parameter whose raw dither amplitude is below 0.5 (the
+    rounded value would never move, so the law would see no gradient).
+    """
+
+    def __init__(self, params: Sequence[TunedParameter], settings: EscSettings = EscSettings(),
+                 t_start_s: float = 0.0) -> None:
+        super().__init__(params, settings, t_start_s)
+        params = self.params
+        if len({p.omega for p in params}) != len(params):
+            raise ValueError("tuned parameters need distinct dither frequencies omega")
+        for p in params:
+            if p.integer and settings.amplitude * (p.upper - p.lower) < 0.5:
+                raise ValueError(f"integer parameter {p.node}/{p.name}: dither amplitude "
+                                 f"{settings.amplitude * (p.upper - p.lower):g} < 0.5 never changes the rounded value")
+        self._theta_hat = [p.normalise(p.initial) for p in params]
+        self._xi = [0.0] * len(params)
+        self._xi_lp = [0.0] * len(params)
+        self._envelope = [1.0] * len(params)
+        self._y_hp = 0.0
+        self._y_prev: float | None = None
 
     def states(self) -> list[ParameterState]:
         """The state of every parameter for the interval now in force."""

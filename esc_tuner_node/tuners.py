@@ -32,11 +32,11 @@ from dataclasses import asdict, replace
 from typing import Any, ClassVar, Protocol
 
 from esc_tuner_node.esc import (
-    _TIME_EPS_S,
     EscSettings,
     ExtremumSeeker,
     ParameterState,
     TunedParameter,
+    TunerBase,
     _clip01,
     _dataclass_fields,
     _finite,
@@ -80,7 +80,7 @@ class Tuner(Protocol):
         ...
 
 
-class StepTuner(ABC):
+class StepTuner(TunerBase, ABC):
     """What the tuners other than ``esc`` share: timing, warm-up, normalisation,
     input checks, the states they report and the JSON frame of their state.
 
@@ -98,37 +98,11 @@ class StepTuner(ABC):
 
     def __init__(self, params: Sequence[TunedParameter], settings: EscSettings = DEFAULT_SETTINGS,
                  t_start_s: float = 0.0, seed: int = 0) -> None:
-        params = tuple(params)
-        if not params:
-            raise ValueError("need at least one tuned parameter")
-        keys = [(p.node, p.name) for p in params]
-        if len(set(keys)) != len(keys):
-            raise ValueError(f"duplicate parameters in {keys}")
+        super().__init__(params, settings, t_start_s)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-        self.params = params
-        self.settings = settings
         self.seed = seed
-        self._t_start_s = _finite(t_start_s, "t_start_s")
-        self._t_k = self._t_start_s
-        self._y_nom = settings.nominal_throughput
-        self._theta0 = [p.normalise(p.initial) for p in params]
-
-    @property
-    def t_s(self) -> float:
-        return self._t_k
-
-    @property
-    def nominal_throughput(self) -> float | None:
-        return self._y_nom
-
-    def in_warmup(self) -> bool:
-        """True while the interval now in force is warm-up (theta_0 held)."""
-        return self._t_k < self._t_start_s + self.settings.warmup_s - _TIME_EPS_S
-
-    def applied(self) -> list[float]:
-        """Raw values to set now (integer parameters rounded), in ``params`` order."""
-        return [s.applied_raw for s in self.states()]
+        self._theta0 = [p.normalise(p.initial) for p in self.params]
 
     def states(self) -> list[ParameterState]:
         warm = self.in_warmup()
