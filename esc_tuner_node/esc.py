@@ -40,10 +40,13 @@ law's first ``y``. The dither phase is in absolute time, ``sin(omega t)``.
 Normalisation: each parameter maps ``[lower, upper]`` to [0, 1]; the dither
 amplitude ``a`` is a fraction of that range (default 0.10). Throughput is
 divided by a nominal level ``y_nom``: ``settings.nominal_throughput`` if set,
-else the first positive post-warm-up measurement (the paper's throughput
-"normalised to about 1"; one sample suffices because the high-pass removes
-the DC level and ``y_nom`` only sets the loop gain). Until ``y_nom`` is
-known, zero measurements are discarded (the law holds, the dither runs).
+else the median of the first ``settings.nominal_windows`` positive
+post-warm-up measurements (the paper's throughput "normalised to about 1";
+``y_nom`` only sets the loop gain, as the high-pass removes the DC level, and
+a median is not thrown by one odd window as a single sample is). Until
+``y_nom`` is known, measurements are only collected for it (the law holds,
+the dither runs, zero measurements are discarded); the law's first step is
+the interval that completes the median.
 With this scaling the paper's ``gain = 0.0003`` moves ``theta_hat`` by about
 0.3-0.5 of the range in 8 h on a smooth map.
 
@@ -62,6 +65,7 @@ with time constant ``dither_tau_s``.
 from __future__ import annotations
 
 import math
+import statistics
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import MISSING, asdict, dataclass, fields
 
@@ -134,6 +138,10 @@ class TunedParameter:
         return float(min(math.floor(self.upper), max(math.ceil(self.lower), math.floor(raw + 0.5))))
 
 
+MAX_NOMINAL_WINDOWS = 100
+"""Most measurements the nominal throughput's median may wait for."""
+
+
 @dataclass(frozen=True)
 class EscSettings:
     """Settings of the law; defaults are the paper's (Section V-A).
@@ -143,7 +151,9 @@ class EscSettings:
     integrator gain k in normalised units per second; ``phase_delay_s`` is
     the demodulation phase compensation tau. Raises ValueError on any
     non-positive period, time constant, gain or amplitude (amplitude must be
-    <= 0.5), negative warm-up or delay, or a non-positive nominal throughput.
+    <= 0.5), negative warm-up or delay, a non-positive nominal throughput,
+    or ``nominal_windows`` (the measurements the nominal throughput is the
+    median of, when not given) not an integer in [1, MAX_NOMINAL_WINDOWS].
     """
 
     dt_s: float = 300.0
@@ -154,6 +164,7 @@ class EscSettings:
     phase_delay_s: float = 0.0
     warmup_s: float = 600.0
     nominal_throughput: float | None = None
+    nominal_windows: int = 5
     adaptive_dither: bool = False
     dither_min_fraction: float = 0.2
     dither_gradient_ref: float = 0.2
@@ -174,6 +185,10 @@ class EscSettings:
         if self.nominal_throughput is not None and not _finite(
                 self.nominal_throughput, "settings.nominal_throughput") > 0:
             raise ValueError(f"settings.nominal_throughput must be > 0, got {self.nominal_throughput}")
+        if isinstance(self.nominal_windows, bool) or not isinstance(self.nominal_windows, int) \
+                or not 1 <= self.nominal_windows <= MAX_NOMINAL_WINDOWS:
+            raise ValueError(f"settings.nominal_windows must be an integer in [1, {MAX_NOMINAL_WINDOWS}], "
+                             f"got {self.nominal_windows!r}")
 
 
 @dataclass(frozen=True)
@@ -204,8 +219,9 @@ class ParameterState:
 class TunerBase:
     """What every tuner shares (the ESC law here, the others in
     :mod:`esc_tuner_node.tuners`): its parameters, checked non-empty and
-    unique by ``node/name`` (ValueError), its settings, the interval now in
-    force and the nominal throughput. Subclasses give :meth:`states`."""
+    unique by ``node/name`` (ValueError), its settings, the interval clock,
+    warm-up, input checks and the nominal throughput (module docstring,
+    "Normalisation"). Subclasses give :meth:`states` and :meth:`_learn`."""
 
     def __init__(self, params: Sequence[TunedParameter], settings: EscSettings, t_start_s: float) -> None:
         params = tuple(params)
@@ -219,6 +235,7 @@ class TunerBase:
         self._t_start_s = _finite(t_start_s, "t_start_s")
         self._t_k = self._t_start_s
         self._y_nom = settings.nominal_throughput
+        self._y_samples: list[float] = []  # measurements towards y_nom's median
 
     @property
     def t_s(self) -> float:
@@ -240,6 +257,73 @@ class TunerBase:
     def applied(self) -> list[float]:
         """Raw values to set now (integer parameters rounded), in ``params`` order."""
         return [s.applied_raw for s in self.states()]
+
+    def update(self, t_s: float, throughput: float) -> list[ParameterState]:
+        """One step at ``t_s = t_{k+1}`` with ``throughput`` = mean over [t_k, t_s).
+
+        Returns :meth:`states` for the new interval. Raises ValueError when
+        ``t_s`` is not finite or not after the current t_k, ``throughput``
+        is not finite or negative, or the step would overflow (a value of the
+        tuner that is not finite is refused, never projected or stored). The
+        state is unchanged then; the caller may :meth:`hold` the interval instead.
+        """
+        t_s = self._checked_time(t_s)
+        y = _finite(throughput, "throughput")
+        if y < 0:
+            raise ValueError(f"throughput must be >= 0, got {y}")
+        y_nom, samples = self._y_nom, self._y_samples
+        if y_nom is None and not self.in_warmup() and y > 0:
+            samples = [*samples, y]
+            if len(samples) == self.settings.nominal_windows:
+                y_nom, samples = statistics.median(samples), []
+        if not self.in_warmup() and y_nom is not None:
+            self._learn(t_s - self._t_k, y / y_nom)
+        self._y_nom, self._y_samples, self._t_k = y_nom, samples, t_s
+        return self.states()
+
+    def hold(self, t_s: float) -> list[ParameterState]:
+        """Close the interval [t_k, t_s) without a measurement (e.g. windows missing).
+
+        The tuner does not learn: its state keeps its values (the next
+        measurement is differenced against the last measured one) and the
+        dither phase moves on with time. Returns :meth:`states` for the new
+        interval. Raises ValueError like :meth:`update` for a bad ``t_s``.
+        """
+        self._t_k = self._checked_time(t_s)
+        return self.states()
+
+    def _learn(self, dt_s: float, y_n: float) -> None:
+        """Learn from the normalised throughput ``y_n`` of the interval of
+        ``dt_s`` seconds just measured: computed aside, stored only when valid
+        (ValueError otherwise, the state unchanged)."""
+        raise NotImplementedError
+
+    def _checked_time(self, t_s: float) -> float:
+        t_s = _finite(t_s, "update time t_s")
+        if not t_s > self._t_k:
+            raise ValueError(f"update time t_s={t_s} must be after the interval start t_k={self._t_k}")
+        return t_s
+
+    def _nominal_state(self) -> dict:
+        """The nominal throughput's part of a state file."""
+        return {"y_nom": self._y_nom, "y_samples": list(self._y_samples)}
+
+    def _load_nominal(self, st: dict) -> None:
+        """Check and take :meth:`_nominal_state`'s fields of ``st`` (``y_samples``
+        may be missing: a state written before the median); ValueError naming the field."""
+        y_nom = None if st["y_nom"] is None else _number(st["y_nom"], "state.y_nom")
+        if y_nom is not None and not y_nom > 0:
+            raise ValueError(f"state.y_nom (the nominal throughput) must be > 0, got {y_nom}")
+        raw = st.get("y_samples", [])
+        if not isinstance(raw, list):
+            raise ValueError(f"state.y_samples must be a list of numbers, got {raw!r}")
+        samples = [_number(v, f"state.y_samples[{i}]") for i, v in enumerate(raw)]
+        if any(v <= 0 for v in samples):
+            raise ValueError(f"state.y_samples must be > 0 (positive measurements), got {samples}")
+        if samples and (y_nom is not None or len(samples) >= self.settings.nominal_windows):
+            raise ValueError(f"state.y_samples: {len(samples)} measurements, but the nominal throughput "
+                             f"{'is known' if y_nom is not None else 'takes ' + str(self.settings.nominal_windows)}")
+        self._y_nom, self._y_samples = y_nom, samples
 
 
 class ExtremumSeeker(TunerBase):
@@ -282,47 +366,7 @@ class ExtremumSeeker(TunerBase):
                 demodulated=self._xi[i], gradient=self._xi_lp[i]))
         return out
 
-    def update(self, t_s: float, throughput: float) -> list[ParameterState]:
-        """One law step at ``t_s = t_{k+1}`` with ``throughput`` = mean over [t_k, t_s).
-
-        Returns :meth:`states` for the new interval. Raises ValueError when
-        ``t_s`` is not finite or not after the current t_k, ``throughput``
-        is not finite or negative, or the step would overflow: a value of the
-        law (normalised throughput, a filter, the integrator's step) that is
-        not finite is refused, never projected or stored. The state is
-        unchanged then; the caller may :meth:`hold` the interval instead.
-        """
-        t_s = self._checked_time(t_s)
-        y = _finite(throughput, "throughput")
-        if y < 0:
-            raise ValueError(f"throughput must be >= 0, got {y}")
-        y_nom = self._y_nom
-        if y_nom is None and not self.in_warmup() and y > 0:
-            y_nom = y
-        if not self.in_warmup() and y_nom is not None:
-            self._step(t_s - self._t_k, y / y_nom)
-        self._y_nom = y_nom
-        self._t_k = t_s
-        return self.states()
-
-    def hold(self, t_s: float) -> list[ParameterState]:
-        """Close the interval [t_k, t_s) without a measurement (e.g. windows missing).
-
-        The law does not step: theta_hat and the filters keep their values,
-        and the next measured y is differenced against the last measured one.
-        The dither phase moves on with time. Returns :meth:`states` for the
-        new interval. Raises ValueError like :meth:`update` for a bad ``t_s``.
-        """
-        self._t_k = self._checked_time(t_s)
-        return self.states()
-
-    def _checked_time(self, t_s: float) -> float:
-        t_s = _finite(t_s, "update time t_s")
-        if not t_s > self._t_k:
-            raise ValueError(f"update time t_s={t_s} must be after the interval start t_k={self._t_k}")
-        return t_s
-
-    def _step(self, dt_s: float, y_n: float) -> None:
+    def _learn(self, dt_s: float, y_n: float) -> None:
         """One step of the law on normalised ``y_n``: computed aside, stored only when every value is finite."""
         s = self.settings
         y_prev = y_n if self._y_prev is None else self._y_prev
@@ -364,7 +408,7 @@ class ExtremumSeeker(TunerBase):
                 "t_start_s": self._t_start_s, "t_k_s": self._t_k,
                 "theta_hat": list(self._theta_hat), "xi": list(self._xi),
                 "xi_lp": list(self._xi_lp), "envelope": list(self._envelope),
-                "y_hp": self._y_hp, "y_prev": self._y_prev, "y_nom": self._y_nom,
+                "y_hp": self._y_hp, "y_prev": self._y_prev, **self._nominal_state(),
             },
         }
 
@@ -404,7 +448,7 @@ class ExtremumSeeker(TunerBase):
         if names is not None and [p.name for p in params] != list(names):
             raise ValueError(f"params: the state tunes {[p.name for p in params]}, not {list(names)}")
         settings = EscSettings(**_dataclass_fields(EscSettings, d["settings"], "settings"))
-        st = _object(d["state"], "state", _STATE_KEYS)
+        st = _object(d["state"], "state", _STATE_KEYS, {"y_samples"})
         t_start_s, t_k_s = _number(st["t_start_s"], "state.t_start_s"), _number(st["t_k_s"], "state.t_k_s")
         if t_k_s < t_start_s:
             raise ValueError(f"state.t_k_s {t_k_s} is before state.t_start_s {t_start_s}")
@@ -422,20 +466,19 @@ class ExtremumSeeker(TunerBase):
                 raise ValueError(f"state.envelope[{i}] must be in (0, 1], got {v}")
         y_hp = _number(st["y_hp"], "state.y_hp")
         y_prev = None if st["y_prev"] is None else _number(st["y_prev"], "state.y_prev")
-        y_nom = None if st["y_nom"] is None else _number(st["y_nom"], "state.y_nom")
-        if y_nom is not None and not y_nom > 0:
-            raise ValueError(f"state.y_nom (the nominal throughput) must be > 0, got {y_nom}")
-        if y_prev is not None and (y_prev < 0 or y_nom is None):
-            raise ValueError(f"state.y_prev must be >= 0 and come with state.y_nom, got {y_prev} with {y_nom}")
         seeker = cls(params, settings, t_start_s)
+        seeker._load_nominal(st)
+        if y_prev is not None and (y_prev < 0 or seeker._y_nom is None):
+            raise ValueError(f"state.y_prev must be >= 0 and come with state.y_nom, "
+                             f"got {y_prev} with {seeker._y_nom}")
         seeker._t_k = t_k_s
         seeker._theta_hat, seeker._xi = vectors["theta_hat"], vectors["xi"]
         seeker._xi_lp, seeker._envelope = vectors["xi_lp"], vectors["envelope"]
-        seeker._y_hp, seeker._y_prev, seeker._y_nom = y_hp, y_prev, y_nom
+        seeker._y_hp, seeker._y_prev = y_hp, y_prev
         return seeker
 
 
-_STATE_KEYS = {"t_start_s", "t_k_s", "theta_hat", "xi", "xi_lp", "envelope", "y_hp", "y_prev", "y_nom"}
+_STATE_KEYS = {"t_start_s", "t_k_s", "theta_hat", "xi", "xi_lp", "envelope", "y_hp", "y_prev", "y_nom", "y_samples"}
 
 
 def _object(raw: object, where: str, keys: Collection[str], optional: Collection[str] = ()) -> dict:
@@ -461,7 +504,7 @@ def _number(raw: object, where: str) -> float:
 
 def _dataclass_fields(cls: type, raw: object, where: str) -> dict:
     """``raw`` checked against the fields of dataclass ``cls`` (annotated str,
-    bool, float or float | None): the keyword arguments to build it with."""
+    bool, int, float or float | None): the keyword arguments to build it with."""
     fs = {f.name: f for f in fields(cls)}
     kwargs = _object(raw, where, fs, {name for name, f in fs.items() if f.default is not MISSING})
     for key, value in kwargs.items():
@@ -469,7 +512,8 @@ def _dataclass_fields(cls: type, raw: object, where: str) -> dict:
         if kind in ("float", "float | None"):
             if not (value is None and kind == "float | None"):
                 _number(value, label)
-        elif not isinstance(value, {"str": str, "bool": bool}[kind]):
+        elif not isinstance(value, {"str": str, "bool": bool, "int": int}[kind]) or (
+                kind == "int" and isinstance(value, bool)):
             raise ValueError(f"{label} must be a {kind}, got {value!r}")
     return kwargs
 

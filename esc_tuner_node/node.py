@@ -49,7 +49,7 @@ from rclpy.clock import Clock, ClockType, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-from esc_tuner_node.esc import EscSettings, ParameterState, TunedParameter
+from esc_tuner_node.esc import MAX_NOMINAL_WINDOWS, EscSettings, ParameterState, TunedParameter
 from esc_tuner_node.intake import Refused, WindowIntake
 from esc_tuner_node.throughput import TIME_EPS_S, interval_throughput
 from esc_tuner_node.tuned import BUILTIN, Builtin, omega_for
@@ -73,8 +73,10 @@ PARAMS = (
     ParamSpec("amplitude", 0.10, "Dither amplitude as a fraction of each range", 1e-4, 0.5, read_only=True),
     ParamSpec("phase_delay_s", 0.0, "Demodulation phase compensation tau (s)", 0.0, 86_400.0, read_only=True),
     ParamSpec("warmup_s", 600.0, "Sim seconds excluded at the start", 0.0, 86_400.0, read_only=True),
-    ParamSpec("nominal_throughput", 0.0, "Throughput scale (per hour); 0 takes the first measurement",
-              0.0, 1e9, read_only=True),
+    ParamSpec("nominal_throughput", 0.0, "Throughput scale (per hour); 0: the median of the first "
+              "nominal_windows measurements after warm-up", 0.0, 1e9, read_only=True),
+    ParamSpec("nominal_windows", 5, "Windows after warm-up whose median is the nominal throughput (when that is 0)",
+              1, MAX_NOMINAL_WINDOWS, read_only=True),
     ParamSpec("adaptive_dither", False, "Shrink the dither as the gradient estimate settles", read_only=True),
     ParamSpec("dither_min_fraction", 0.2, "Adaptive dither: smallest amplitude, as a fraction of amplitude",
               0.01, 1.0, read_only=True),
@@ -203,7 +205,8 @@ class EscTunerNode(Node):
         settings = EscSettings(
             dt_s=p["dt_s"], tau_h_s=p["tau_h_s"], tau_l_s=p["tau_l_s"], gain=p["gain"], amplitude=p["amplitude"],
             phase_delay_s=p["phase_delay_s"], warmup_s=p["warmup_s"],
-            nominal_throughput=p["nominal_throughput"] or None, adaptive_dither=p["adaptive_dither"],
+            nominal_throughput=p["nominal_throughput"] or None, nominal_windows=p["nominal_windows"],
+            adaptive_dither=p["adaptive_dither"],
             dither_min_fraction=p["dither_min_fraction"], dither_gradient_ref=p["dither_gradient_ref"],
             dither_tau_s=p["dither_tau_s"])
         oracle = {name: per_param[f"{name}.oracle"] for name in p["tuned"]

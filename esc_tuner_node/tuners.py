@@ -10,9 +10,9 @@ normalised parameters (``[lower, upper]`` mapped to [0, 1]), project every
 value they apply onto [0, 1], apply integer parameters rounded
 (:meth:`TunedParameter.to_raw`), hold ``theta_0`` through the warm-up
 (``settings.warmup_s``, measurements discarded), normalise throughput by
-``settings.nominal_throughput`` or else the first positive post-warm-up
-measurement, and refuse a NaN, infinite or negative throughput (ValueError,
-state unchanged). Their state round-trips through JSON
+``settings.nominal_throughput`` or else the median of the first
+``settings.nominal_windows`` positive post-warm-up measurements, and refuse
+a NaN, infinite or negative throughput (ValueError, state unchanged). Their state round-trips through JSON
 (:meth:`Tuner.to_dict`, :func:`tuner_from_dict`) and resumes exactly.
 
 Methods (:data:`METHODS`; docs/esc.md "Other tuners" gives their constants):
@@ -115,38 +115,6 @@ class StepTuner(TunerBase, ABC):
             applied_raw=p.to_raw(point[i]), high_passed=0.0, demodulated=0.0, gradient=gradient[i])
             for i, p in enumerate(self.params)]
 
-    def update(self, t_s: float, throughput: float) -> list[ParameterState]:
-        """Learn from ``throughput`` (mean over [t_k, t_s)) unless in warm-up.
-
-        Raises ValueError, the state unchanged, when ``t_s`` is not finite or
-        not after t_k, ``throughput`` is not finite or negative, or the
-        normalised throughput or the step would not be finite.
-        """
-        t_s = self._checked_time(t_s)
-        y = _finite(throughput, "throughput")
-        if y < 0:
-            raise ValueError(f"throughput must be >= 0, got {y}")
-        y_nom = self._y_nom
-        if y_nom is None and not self.in_warmup() and y > 0:
-            y_nom = y
-        if not self.in_warmup() and y_nom is not None:
-            self._observe(_finite(y / y_nom, "normalised throughput"))
-        self._y_nom = y_nom
-        self._t_k = t_s
-        return self.states()
-
-    def hold(self, t_s: float) -> list[ParameterState]:
-        """Close [t_k, t_s) without a measurement: nothing learnt, the same point next.
-        Raises ValueError like :meth:`update` for a bad ``t_s``."""
-        self._t_k = self._checked_time(t_s)
-        return self.states()
-
-    def _checked_time(self, t_s: float) -> float:
-        t_s = _finite(t_s, "update time t_s")
-        if not t_s > self._t_k:
-            raise ValueError(f"update time t_s={t_s} must be after the interval start t_k={self._t_k}")
-        return t_s
-
     @abstractmethod
     def _point(self) -> list[float]:
         """The normalised point to apply over the interval now in force (after warm-up)."""
@@ -162,6 +130,9 @@ class StepTuner(TunerBase, ABC):
     def _amplitude(self) -> float:
         """The probing distance now in force (reported as ``amplitude``)."""
         return 0.0
+
+    def _learn(self, dt_s: float, y_n: float) -> None:
+        self._observe(_finite(y_n, "normalised throughput"))
 
     @abstractmethod
     def _observe(self, y_n: float) -> None:
@@ -181,7 +152,7 @@ class StepTuner(TunerBase, ABC):
             "version": 1, "method": self.method, "seed": self.seed,
             "params": [asdict(p) for p in self.params],
             "settings": asdict(self.settings),
-            "state": {"t_start_s": self._t_start_s, "t_k_s": self._t_k, "y_nom": self._y_nom, **self._state()},
+            "state": {"t_start_s": self._t_start_s, "t_k_s": self._t_k, **self._nominal_state(), **self._state()},
         }
 
     @classmethod
@@ -204,15 +175,14 @@ class StepTuner(TunerBase, ABC):
         params = _parameters(d["params"], names)
         settings = EscSettings(**_dataclass_fields(EscSettings, d["settings"], "settings"))
         tuner = cls(params, settings, 0.0, d["seed"])
-        st = _object(d["state"], "state", {"t_start_s", "t_k_s", "y_nom", *tuner._state()})
+        st = _object(d["state"], "state", {"t_start_s", "t_k_s", *tuner._nominal_state(), *tuner._state()},
+                     {"y_samples"})
         t_start_s, t_k_s = _number(st["t_start_s"], "state.t_start_s"), _number(st["t_k_s"], "state.t_k_s")
         if t_k_s < t_start_s:
             raise ValueError(f"state.t_k_s {t_k_s} is before state.t_start_s {t_start_s}")
-        y_nom = None if st["y_nom"] is None else _number(st["y_nom"], "state.y_nom")
-        if y_nom is not None and not y_nom > 0:
-            raise ValueError(f"state.y_nom (the nominal throughput) must be > 0, got {y_nom}")
+        tuner._load_nominal(st)
         tuner._load(st)
-        tuner._t_start_s, tuner._t_k, tuner._y_nom = t_start_s, t_k_s, y_nom
+        tuner._t_start_s, tuner._t_k = t_start_s, t_k_s
         return tuner
 
 

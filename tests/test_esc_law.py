@@ -100,8 +100,8 @@ def test_phase_delay_shifts_the_demodulation():
     assert st.gradient == pytest.approx(ALPHA_L * st.demodulated, rel=1e-12)
 
 
-def test_nominal_throughput_defaults_to_first_positive_measurement():
-    s = ExtremumSeeker([gamma()], EscSettings())
+def test_nominal_throughput_with_one_window_is_the_first_positive_measurement():
+    s = ExtremumSeeker([gamma()], EscSettings(nominal_windows=1))
     s.update(300.0, 50.0)
     s.update(600.0, 60.0)                  # warm-up values are not used
     assert s.nominal_throughput is None
@@ -111,6 +111,31 @@ def test_nominal_throughput_defaults_to_first_positive_measurement():
     assert s.nominal_throughput == 80.0
     st = s.update(1500.0, 81.6)[0]
     assert st.high_passed == pytest.approx(H * 0.02, rel=1e-12)
+
+
+def test_nominal_throughput_is_the_median_of_the_first_windows_after_warm_up():
+    s = ExtremumSeeker([gamma()], EscSettings(nominal_windows=5))
+    for t_s, y in ((300.0, 50.0), (600.0, 60.0)):          # warm-up
+        s.update(t_s, y)
+    before = s.states()[0]
+    for t_s, y in ((900.0, 300.0), (1200.0, 0.0), (1500.0, 1.0), (1800.0, 310.0), (2100.0, 290.0)):
+        st = s.update(t_s, y)[0]
+        assert s.nominal_throughput is None     # collecting: the law does not step
+        assert st.theta_hat == before.theta_hat and st.high_passed == 0.0
+    assert s.update(2400.0, 305.0)[0].high_passed == 0.0   # the fifth positive window: the first step
+    assert s.nominal_throughput == 300.0        # median of 300, 1, 310, 290, 305: the odd window is ignored
+    assert s.update(2700.0, 306.0)[0].high_passed == pytest.approx(H * 1.0 / 300.0, rel=1e-12)
+
+
+def test_a_resumed_tuner_completes_the_median_where_it_left_off():
+    ref = ExtremumSeeker([gamma()], EscSettings(nominal_windows=3))
+    for k, y in enumerate((50.0, 60.0, 100.0, 120.0), start=1):
+        ref.update(300.0 * k, y)
+    resumed = ExtremumSeeker.from_dict(json.loads(json.dumps(ref.to_dict())))
+    for s in (ref, resumed):
+        s.update(1500.0, 110.0)
+    assert ref.nominal_throughput == resumed.nominal_throughput == 110.0
+    assert ref.to_dict() == resumed.to_dict()
 
 
 def test_two_parameters_share_y_hp_and_demodulate_at_their_own_omega():

@@ -19,7 +19,7 @@ pytestmark = pytest.mark.ros
 def _tuner(state_file, extra=()):
     params = {
         "tuned": "[gamma]", "gamma.node": "stand_in", "gamma.lower": "0.0", "gamma.upper": "20.0",
-        "gamma.initial": "8.0", "dt_s": "60.0", "warmup_s": "0.0", "gain": "0.01",
+        "gamma.initial": "8.0", "dt_s": "60.0", "warmup_s": "0.0", "gain": "0.01", "nominal_windows": "1",
         "state_file": str(state_file), **dict(extra),
     }
     cmd = [sys.executable, "-m", "esc_tuner_node.node", "--ros-args"]

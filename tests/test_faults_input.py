@@ -94,7 +94,8 @@ def test_a_window_beyond_what_the_stations_can_pick_is_refused():
 # --- the ESC state (no ROS) ---------------------------------------------------
 
 def _state() -> dict:
-    s = ExtremumSeeker([TunedParameter("planner_node", "gamma", 0.0, 20.0, 8.0, 0.0007)], EscSettings(warmup_s=0.0))
+    s = ExtremumSeeker([TunedParameter("planner_node", "gamma", 0.0, 20.0, 8.0, 0.0007)],
+                       EscSettings(warmup_s=0.0, nominal_windows=1))
     s.update(300.0, 100.0)
     s.update(600.0, 104.0)
     return json.loads(json.dumps(s.to_dict()))
@@ -119,6 +120,11 @@ def _set(d: dict, path: str, value):
     ("state.envelope.0", 0.0, "state.envelope[0]"),
     ("state.xi_lp.0", math.inf, "state.xi_lp[0]"),
     ("state.y_prev", -1.0, "state.y_prev"),
+    ("state.y_samples", [300.0], "state.y_samples"),      # y_nom is known already
+    ("state.y_samples", "300", "state.y_samples"),
+    ("state.y_samples", [-1.0], "state.y_samples must be > 0"),
+    ("settings.nominal_windows", 0, "settings.nominal_windows"),
+    ("settings.nominal_windows", 2.5, "settings.nominal_windows"),
     ("state.t_k_s", True, "state.t_k_s"),
     ("state.theta_hat", [0.4, 0.5], "state.theta_hat"),
     ("params.0.lower", "0", "params[0].lower"),

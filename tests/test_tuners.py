@@ -28,7 +28,7 @@ def _params(integer=False, b0=2.0):
 
 
 def _tuner(method, **kwargs):
-    return make_tuner(method, _params(**kwargs), EscSettings(), seed=1, oracle=ORACLE)
+    return make_tuner(method, _params(**kwargs), EscSettings(nominal_windows=1), seed=1, oracle=ORACLE)
 
 
 def _plant(x, rng, optimum=OPTIMUM):
