@@ -35,6 +35,14 @@ one (checked every ``discovery_period_s``), so that its QoS is known: a
 transient-local history reaches a recorder that starts after its publisher.
 With ``--all`` topics are subscribed as they are discovered.
 
+Status: every ``status_period_s`` (0.5 s) of wall time the recorder publishes
+a ``diagnostic_msgs/DiagnosticArray`` on ``/diagnostics`` with one status,
+name ``fc_bag_recorder``, values ``file`` (the bag file it writes), ``topics``
+(recorded), ``waiting`` (topics with a publisher in the graph it has not
+matched yet, comma-separated) and ``ready`` (``true`` when none is waiting):
+level OK when ready, WARN otherwise. fc-run holds a lockstep run until a
+respawned recorder reports ready in its new file, so no window is lost.
+
 A topic enters the bag (its channel, with ``offered_qos_profiles``) once it
 has a publisher: at subscription if one is known, else when the graph shows
 one or its first message arrives, whichever comes first. The channel then carries the QoS of the publishers
@@ -47,6 +55,7 @@ import functools
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_parameter_events
@@ -88,7 +97,7 @@ class Recorder:
     skipped."""
 
     def __init__(self, node, writer, topics=None, *, discovery_period_s=0.25,
-                 flush_check_period_s=0.2):
+                 flush_check_period_s=0.2, status_period_s=0.5):
         self._node = node
         self._writer = writer
         self._subscriptions = {}
@@ -98,6 +107,8 @@ class Recorder:
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         node.create_timer(flush_check_period_s, writer.maybe_flush, clock=steady)
         node.create_timer(discovery_period_s, self._watch_graph, clock=steady)
+        self._status_pub = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        node.create_timer(status_period_s, self.publish_status, clock=steady)
         if self._record_all:
             self.discover()
         else:
@@ -108,6 +119,28 @@ class Recorder:
     def topics(self):
         """Names of the topics being recorded (skipped ones excluded)."""
         return sorted(name for name, sub in self._subscriptions.items() if sub is not None)
+
+    def waiting(self):
+        """Topics with a publisher in the graph that no subscription of ours has matched yet."""
+        deferred = [name for name in self._deferred if self._offered(name)]
+        unmatched = [name for name, sub in self._subscriptions.items()
+                     if sub is not None and sub.get_publisher_count() == 0 and self._offered(name)]
+        return sorted(deferred + unmatched)
+
+    def publish_status(self):
+        """One status on ``/diagnostics`` (module docstring, "Status")."""
+        waiting = self.waiting()
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if waiting else DiagnosticStatus.OK, name="fc_bag_recorder",
+            message=f"waiting for {', '.join(waiting)}" if waiting else f"recording {len(self.topics)} topics",
+            hardware_id=str(self._writer.path),
+            values=[KeyValue(key="file", value=str(self._writer.path)),
+                    KeyValue(key="topics", value=",".join(self.topics)),
+                    KeyValue(key="waiting", value=",".join(waiting)),
+                    KeyValue(key="ready", value="false" if waiting else "true")])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self._node.get_clock().now().to_msg()
+        self._status_pub.publish(array)
 
     def discover(self):
         """Subscribe to topics seen in the graph and not yet recorded."""

@@ -7,6 +7,7 @@
     python -m fc_harness.experiments transfer --out runs/transfer   # transfer regret
     python -m fc_harness.experiments rq4      --out runs/rq4        # 50% station logout
     python -m fc_harness.experiments optimum  --out runs/optimum    # fixed-gamma curves: is there an optimum?
+    python -m fc_harness.experiments tuners   --out runs/tuners     # every tuner on every scenario (comparison.py)
 
 Each run is the in-process mode (:mod:`fc_harness.inprocess`: the same cores
 as the graph, in lockstep, results identical to ``fc-run``), run as a Ray
@@ -54,9 +55,14 @@ def _floor(map_name: str) -> Floor:
     return load_floor(map_name)
 
 
+def map_range(map_name: str, name: str) -> tuple[float, float]:
+    """The tuning range of parameter ``name`` on ``map_name`` (its ``tuning:`` section, else the global default)."""
+    return RunSpec(map=map_name).tuning_ranges(_floor(map_name))[name]
+
+
 def map_gamma_range(map_name: str) -> tuple[float, float]:
-    """The gamma tuning range of ``map_name`` (its ``tuning:`` section, else the global default)."""
-    return RunSpec(map=map_name).tuning_ranges(_floor(map_name))["gamma"]
+    """The gamma tuning range of ``map_name``."""
+    return map_range(map_name, "gamma")
 
 
 def gamma_at(map_name: str, normalised: float) -> float:
@@ -428,8 +434,10 @@ def exp_rq4(a: argparse.Namespace, out: Path) -> None:
 
 
 def main(argv=None) -> int:
+    from fc_harness import comparison  # it imports this module's helpers
+
     ap = argparse.ArgumentParser(prog="fc-experiments", description=__doc__.split("\n\n")[0])
-    ap.add_argument("experiment", choices=("rq1", "rq2", "rq3", "gamma", "transfer", "rq4", "optimum"))
+    ap.add_argument("experiment", choices=("rq1", "rq2", "rq3", "gamma", "transfer", "rq4", "optimum", "tuners"))
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--hours", type=float, default=8.0)
     ap.add_argument("--seeds", type=int, default=5)
@@ -440,6 +448,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rho0", type=float, default=2.0, help="rq1/rq2: initial rho")
     ap.add_argument("--gamma0", type=float, default=None,
                     help="rq1/rq2: initial gamma, inside the map's range (default: 0.4 of the map's gamma range)")
+    comparison.add_arguments(ap)
     runner.add_arguments(ap, jobs=2)
     ap.add_argument("--sim", action="append", default=[], metavar="KEY=VALUE",
                     help="SimConfig field for every run, JSON value (repeatable), e.g. --sim unladen_in_lanes=false")
@@ -460,7 +469,7 @@ def main(argv=None) -> int:
         exp_rq1_rq2(a, a.out, a.experiment)
     else:
         {"rq3": exp_rq3, "gamma": exp_gamma, "transfer": exp_transfer, "rq4": exp_rq4,
-         "optimum": exp_optimum}[a.experiment](a, a.out)
+         "optimum": exp_optimum, "tuners": comparison.exp_tuners}[a.experiment](a, a.out)
     return 0
 
 

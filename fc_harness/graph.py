@@ -168,10 +168,12 @@ class Graph:
             node.start(self.env, self.log_dir)
 
     def check(self, finished: set[str] = frozenset(),
-              params_for: Callable[[str], Mapping[str, object]] | None = None) -> None:
+              params_for: Callable[[str], Mapping[str, object]] | None = None,
+              before_respawn: Callable[[str], None] | None = None) -> None:
         """Restart a node that exited if its policy allows (with the parameters
         ``params_for(name)`` on top of its own: the values the tuner last set
-        on it), else raise NodeDied; a node in ``finished`` may exit with 0."""
+        on it; ``before_respawn(name)`` called first), else raise NodeDied; a
+        node in ``finished`` may exit with 0."""
         for node in self.nodes:
             code = node.returncode()
             if code is None or (node.name in finished and code == 0):
@@ -182,6 +184,8 @@ class Graph:
             node.respawns += 1
             print(f"fc-run: {node.name} exited with code {code}; respawning it in {policy.delay_s:g} s "
                   f"({node.respawns} of {policy.max_respawns})", file=sys.stderr, flush=True)
+            if before_respawn is not None:
+                before_respawn(node.name)
             time.sleep(policy.delay_s)
             if params_for is not None:
                 node.params = {**node.params, **params_for(node.name)}

@@ -295,6 +295,60 @@ def claim_domain(graph: Graph, chosen: bool, tries: int = 5) -> None:
     raise ValueError(f"no free ROS_DOMAIN_ID found in {tries} tries")
 
 
+class RecorderHandshake:
+    """Holds a lockstep run while a respawned recorder subscribes, so that it
+    misses no window: :meth:`hold` sets the simulator's ``hold`` parameter
+    before the recorder starts again; :meth:`poll` clears it once the
+    recorder's status on ``/diagnostics`` (fc_bag.recorder, "Status") reports
+    it ready in a new bag file. Meanwhile the simulator waits at its next
+    sync point, within its ``sync_timeout_s``. A set that gets no answer
+    within ``SET_TIMEOUT_S`` is reported on stderr and tried again at the next poll."""
+
+    SET_TIMEOUT_S = 5.0
+
+    def __init__(self, node, executor, sim_node: str = "fc_sim_node"):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rcl_interfaces.srv import SetParameters
+
+        self._executor = executor
+        self._client = node.create_client(SetParameters, f"/{sim_node}/set_parameters")
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_status, 10)
+        self._file: str | None = None  # the file the recorder last reported
+        self._ready = False
+        self._held_file: str | None = None
+        self.holding = False
+
+    def _on_status(self, msg) -> None:
+        for status in msg.status:
+            if status.name == "fc_bag_recorder":
+                values = {kv.key: kv.value for kv in status.values}
+                self._file, self._ready = values.get("file"), values.get("ready") == "true"
+
+    def hold(self, name: str) -> None:
+        if name == "recorder":
+            self._held_file, self.holding = self._file, self._set(True) or True
+
+    def poll(self) -> None:
+        if self.holding and self._ready and self._file != self._held_file and self._set(False):
+            self.holding = False
+            print(f"fc-run: the respawned recorder is recording into {self._file}; the run goes on",
+                  file=sys.stderr, flush=True)
+
+    def _set(self, value: bool) -> bool:
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        future = self._client.call_async(SetParameters.Request(parameters=[Parameter("hold", value=value)
+                                                                           .to_parameter_msg()]))
+        self._executor.spin_until_future_complete(future, timeout_sec=self.SET_TIMEOUT_S)
+        result = future.result() if future.done() else None
+        if result is None or not result.results[0].successful:
+            print(f"fc-run: setting hold={value} on fc_sim_node failed"
+                  f"{': ' + result.results[0].reason if result else ': no answer'}", file=sys.stderr, flush=True)
+            return False
+        return True
+
+
 def _fresh(executor, read):
     """``read`` after taking the messages already received, so that a respawned
     node starts with the tuner's latest values, not those of the last spin."""
@@ -341,15 +395,18 @@ def run_graph(graph: Graph, total_s: float, timeout_s: float) -> float:
     executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
     progress = Progress(node, total_s)
+    handshake = RecorderHandshake(node, executor)
     t0 = time.monotonic()
     try:
         graph.start()
         sim = next(n for n in graph.nodes if n.name == "fc_sim_node")
         while True:
-            graph.check(finished={"fc_sim_node"}, params_for=_fresh(executor, progress.applied_on))
+            graph.check(finished={"fc_sim_node"}, params_for=_fresh(executor, progress.applied_on),
+                        before_respawn=handshake.hold)
             if sim.returncode() == 0:
                 break
             executor.spin_once(timeout_sec=0.1)
+            handshake.poll()
             progress.show(time.monotonic() - t0)
             if time.monotonic() - t0 > timeout_s:
                 raise TimeoutError(f"the run took longer than {timeout_s:g} s wall time")

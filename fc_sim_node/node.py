@@ -85,6 +85,8 @@ PARAMS = (
               read_only=True),
     ParamSpec("startup_timeout_s", 60.0, "Wall seconds to wait for the planner and the subscribers at start",
               0.1, 86_400.0, read_only=True),
+    ParamSpec("hold", False, "Lockstep: hold sim time at the next sync point while true (fc-run sets it "
+              "while a respawned recorder subscribes)"),
     ParamSpec("wait_for_subscribers", 0, "Start once /throughput has this many subscribers", 0, 100, read_only=True),
     ParamSpec("logout_fraction", 0.0, "Fraction of stations that log off (RQ4); 0 = none", 0.0, 1.0, read_only=True),
     ParamSpec("logout_time_s", -1.0, "When they log off; < 0 draws it uniformly in 150-250 min", -1.0, 1e8,
@@ -315,8 +317,10 @@ class SimNode(Node):
 
     def _wait_at_sync(self, t_sync: float) -> None:
         """Hold sim time at sync point ``t_sync`` until ``/esc/state`` for it
-        has arrived and ``/throughput`` has its ``wait_for_subscribers`` (a
-        respawned recorder or tuner is back). ``/clock`` is sent again every
+        has arrived, ``/throughput`` has its ``wait_for_subscribers`` (a
+        respawned recorder or tuner is back) and the parameter ``hold`` is
+        false (fc-run holds the run while a respawned recorder subscribes, so
+        that it misses no window). ``/clock`` is sent again every
         ``CLOCK_HOLD_S`` meanwhile, so a node started during the hold knows
         sim time. Warns every ``planner_timeout_s`` naming who is missing;
         RunError after ``sync_timeout_s``."""
@@ -324,7 +328,8 @@ class SimNode(Node):
         next_warn = t0 + self._p["planner_timeout_s"]
 
         def ready() -> bool:
-            return self._esc_stamp_s >= t_sync - 1e-6 and self._throughput_pub.get_subscription_count() >= need
+            return (self._esc_stamp_s >= t_sync - 1e-6 and self._throughput_pub.get_subscription_count() >= need
+                    and not self._p["hold"])
 
         while not self._spin_until(ready, min(CLOCK_HOLD_S, t0 + limit - time.monotonic())):
             self._clock_pub.publish(Clock(clock=to_msg(t_sync)))
@@ -334,9 +339,11 @@ class SimNode(Node):
             next_warn = now + self._p["planner_timeout_s"]
             if self._esc_stamp_s < t_sync - 1e-6:
                 why = f"tuner {self._publisher_of('/esc/state')} sent no state for sync point t={t_sync:g} s"
-            else:
+            elif self._throughput_pub.get_subscription_count() < need:
                 why = (f"/throughput has {self._throughput_pub.get_subscription_count()} of its {need} "
                        f"subscribers at sync point t={t_sync:g} s")
+            else:
+                why = f"parameter hold is true (fc-run waits for a respawned recorder) at sync point t={t_sync:g} s"
             if now - t0 >= limit:
                 self._diagnose("sync", DiagnosticStatus.ERROR, why)
                 raise RunError(f"{why} within {limit:g} s (sync_timeout_s); stopping the run")

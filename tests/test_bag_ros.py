@@ -262,3 +262,36 @@ def test_record_all_in_sim_time(tmp_path, rclpy_context, throughput_publisher):
     assert _log_times(bag_dir, "/throughput") == [sec * 10**9 for sec in seconds]  # log time = sim time
     qos = md.load_qos_profiles(bag.info.topics["/throughput"].offered_qos_profiles)
     assert qos and qos[0]["reliability"] == "reliable"
+
+
+def test_the_recorder_reports_on_diagnostics_when_it_has_matched_every_publisher(tmp_path, rclpy_context):
+    """Not ready while a published topic it records is unmatched; ready, naming its file, once matched."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.node import Node
+
+    from msgs_schema.msg import Throughput
+
+    node = Node("bag_status_test", context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    seen = []
+    node.create_subscription(DiagnosticArray, "/diagnostics",
+                             lambda m: seen.extend(s for s in m.status if s.name == "fc_bag_recorder"), 10)
+    proc = _recorder(tmp_path / "bag")
+    try:
+        def values():
+            executor.spin_once(timeout_sec=0.05)
+            return {kv.key: kv.value for kv in seen[-1].values} if seen else {}
+
+        _wait_for(lambda: values().get("ready") == "true", proc, "no status from the recorder")
+        assert values()["waiting"] == "" and values()["topics"] == ""  # nothing published: nothing to wait for
+        publisher = node.create_publisher(Throughput, "/throughput", RELIABLE)
+        _wait_for(lambda: values().get("topics") == "/throughput" and values()["ready"] == "true", proc,
+                  "the recorder never reported /throughput matched")
+        assert values()["file"] == str(tmp_path / "bag" / "bag_0.mcap")
+        assert publisher.get_subscription_count() == 1
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=10)
+        executor.shutdown()
+        node.destroy_node()

@@ -168,10 +168,10 @@ def test_respawn_gives_the_undisturbed_run_whichever_node_is_killed(tmp_path, un
     _same_run(run.summary(), undisturbed)
 
 
-def test_a_respawned_recorder_continues_the_bag_with_the_same_windows(tmp_path, undisturbed):
-    """The recorder's respawn keeps the bag (a second file, every chunk intact) and what it
-    records is the undisturbed run's; windows sent before the new recorder is discovered
-    can be missing (docs/faults.md, known gaps), so the run may end incomplete."""
+def test_a_respawned_recorder_continues_the_bag_and_misses_nothing(tmp_path, undisturbed):
+    """The recorder's respawn keeps the bag (a second file, every chunk intact); fc-run
+    holds the simulator until the new recorder reports ready, so the summary built from
+    the bag is the undisturbed run's."""
     from fc_bag.reader import Bag
 
     run = Run(tmp_path / "run", *RESPAWN_ARGS, "--respawn")
@@ -179,12 +179,11 @@ def test_a_respawned_recorder_continues_the_bag_with_the_same_windows(tmp_path, 
     os.kill(run.node_pid("fc_bag.recorder"), signal.SIGKILL)
     code, _, err = run.finish()
     assert "recorder exited with code -9; respawning it" in err
-    assert code in (0, 1), err
+    assert "the respawned recorder is recording into" in err
+    assert code == 0, err
     info = Bag(run.out / "bag").info
     assert len(info.files) == 2 and info.intact and info.complete
-    got, want = run.summary(), {w["t_end"]: w for w in undisturbed["windows"]}
-    assert got["windows"] and all(w == want[w["t_end"]] for w in got["windows"])
-    assert all(u in undisturbed["esc_updates"] for u in got["esc_updates"])
+    _same_run(run.summary(), undisturbed)
 
 
 def test_a_planner_frozen_for_good_stops_the_run_naming_it(tmp_path):

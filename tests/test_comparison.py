@@ -1,0 +1,175 @@
+"""fc_harness.comparison: the measures on synthetic summaries, and one tiny run of ``experiments tuners``
+(a local Ray with 2 CPUs, started by the runner, as in test_runner)."""
+
+import json
+import math
+import os
+
+import pytest
+
+from esc_tuner_node.throughput import interval_throughput
+from fc_harness import comparison as cmp
+from fc_harness import experiments
+
+W = 60.0  # window length of the synthetic runs (s)
+
+
+def windows(counts, t0=0.0):
+    """Window rows of ``W`` s, ``counts[i]`` retrievals in the i-th (inprocess.window_row's time fields)."""
+    return [{"t_start": t0 + i * W, "t_end": t0 + (i + 1) * W, "completed": c, "rate_per_hour": c * 3600.0 / W}
+            for i, c in enumerate(counts)]
+
+
+def summary(counts, logout_s=None):
+    return {"windows": windows(counts), "sim": {"event_times_s": [] if logout_s is None else [logout_s]}}
+
+
+def test_levels_are_the_cell_midpoints_inside_the_range():
+    assert cmp.levels(0.0, 1.0, 4) == [0.125, 0.375, 0.625, 0.875]
+    assert cmp.levels(0.5, 4.6, 1) == [2.55]
+    with pytest.raises(ValueError, match="a grid needs >= 1 level"):
+        cmp.levels(0.0, 1.0, 0)
+
+
+def test_the_grid_spans_both_tuning_ranges_of_the_map():
+    # MAP1: gamma [0.5, 5.5], rho [0.5, 4.6]
+    points = [(1.75, 1.525), (1.75, 3.575), (4.25, 1.525), (4.25, 3.575)]
+    assert [pytest.approx(p) for p in cmp.grid("MAP1", 2)] == points
+
+
+def test_the_oracle_is_the_best_finite_mean_and_the_first_on_a_tie():
+    assert cmp.choose_oracle({(1.0, 1.0): 10.0, (2.0, 1.0): 12.0, (3.0, 1.0): math.nan}) == (2.0, 1.0)
+    assert cmp.choose_oracle({(1.0, 2.0): 5.0, (1.0, 1.0): 5.0}) == (1.0, 2.0)
+    with pytest.raises(ValueError, match="no sweep point"):
+        cmp.choose_oracle({(1.0, 1.0): math.nan})
+
+
+def test_trailing_rates_are_the_interval_throughput_of_the_last_span():
+    ws = windows([10] * 30 + [20] * 30 + [5, 0, 7] * 10)
+    trail = cmp.trailing_rates(ws, 1800.0, t_from_s=600.0)
+    assert trail[0][0] == 2400.0 and trail[-1][0] == ws[-1]["t_end"]  # first at t_from + span
+    assert len(trail) == len(ws) - 2400.0 / W + 1
+    for t, y in trail:
+        assert y == pytest.approx(interval_throughput(ws, t - 1800.0, t).rate_per_hour)
+    assert dict(trail)[3600.0] == 1200.0  # windows 30-59: 20 per minute
+
+
+def test_time_to_reach_is_the_first_trailing_mean_at_the_target_or_none():
+    ws = windows([10] * 60 + [20] * 60)  # 600/h, then 1200/h from 1 h
+    assert cmp.time_to_reach(ws, 900.0, 0.0, span_s=600.0) == 3600.0 + 300.0  # half the span at 1200/h
+    assert cmp.time_to_reach(ws, 600.0, 0.0, span_s=600.0) == 600.0
+    assert cmp.time_to_reach(ws, 1200.0, 4000.0, span_s=600.0) == 4620.0  # none before t_from + span
+    assert cmp.time_to_reach(ws, 1201.0, 0.0, span_s=600.0) is None
+
+
+def test_regret_is_the_shortfall_in_percent_of_the_oracle():
+    assert cmp.regret_pct(90.0, 100.0) == pytest.approx(10.0)
+    assert cmp.regret_pct(110.0, 100.0) == pytest.approx(-10.0)
+
+
+def test_tuner_measures_pair_gain_regret_and_time_to_the_oracle_by_seed():
+    n = 240  # 4 h of 60-s windows
+    oracle = [summary([20] * n), summary([22] * n)]
+    fixed = [summary([10] * n), summary([11] * n)]
+    # seed 1 climbs to the oracle at 2 h, seed 2 stays at 90 % of it
+    tuner = [summary([10] * 120 + [20] * 120), summary([int(22 * 0.9)] * n)]
+    d = cmp.tuner_measures(tuner, fixed, oracle, end_s=n * W)
+    assert d["last_2h"] == [1200.0, 1140.0]
+    gains = [100.0 * (1200.0 / 600.0 - 1.0), 100.0 * (19.0 / 11.0 - 1.0)]
+    assert d["gain_last_2h_pct"][0] == pytest.approx(sum(gains) / 2)
+    assert d["gain_last_2h_pct"][1] < d["gain_last_2h_pct"][0] < d["gain_last_2h_pct"][2]
+    assert d["regret_last_2h_pct"][0] == pytest.approx((0.0 + 100.0 * (1.0 - 19.0 / 22.0)) / 2)
+    warm = (110 * 10 + 120 * 20) / 230 * 60.0  # from 600 s: 110 windows at 10, 120 at 20
+    assert d["after_warmup"][0] == pytest.approx(warm)
+    # 0.98 x 1200/h: the trailing hour after 2 h once 58 of its 60 windows are at 20
+    assert d["time_to_oracle_h"] == [pytest.approx(2.0 + 58 / 60), None]
+    assert "recovery_h" not in d
+    same = cmp.tuner_measures(oracle, fixed, oracle, end_s=n * W)
+    assert same["regret_after_warmup_pct"] == (0.0, 0.0, 0.0)
+    assert same["time_to_oracle_h"] == [pytest.approx((600.0 + 3600.0) / 3600.0)] * 2
+    with pytest.raises(ValueError, match="paired runs needed"):
+        cmp.tuner_measures(tuner, fixed[:1], oracle, end_s=n * W)
+
+
+def test_recovery_is_counted_from_the_logout_against_the_oracle_after_it():
+    n, t_out = 360, 7200.0  # 6 h; half the floor logs off at 2 h
+    oracle = [summary([20] * 120 + [10] * 240, logout_s=t_out)]
+    slow = [summary([20] * 120 + [5] * 60 + [10] * 180, logout_s=t_out)]  # 1 h at half the oracle's rate
+    never = [summary([20] * 120 + [9] * 240, logout_s=t_out)]
+    d = cmp.tuner_measures(slow, oracle, oracle, end_s=n * W, logout=True)
+    assert d["logout_s"] == [t_out]
+    # the trailing hour reaches 0.98 x 600/h once 58 of its 60 windows are at 10, after the hour at 5
+    assert d["recovery_h"] == [pytest.approx(1.0 + 58 / 60)]
+    assert cmp.tuner_measures(never, oracle, oracle, end_s=n * W, logout=True)["recovery_h"] == [None]
+    assert cmp.tuner_measures(oracle, oracle, oracle, end_s=n * W, logout=True)["recovery_h"] == [1.0]
+
+
+def test_scenarios_are_selected_by_name_or_group_and_references_always_run():
+    every = cmp.scenarios()
+    assert len(every) == 3 + 1 + 1 + 6 + 5
+    assert [s.name for s in cmp.select("rq3,rq4", every)] == ["rq3_rho1", "rq3_rho2", "rq3_rho3", "rq4"]
+    assert [s.name for s in cmp.select("table1_g0.5", every)] == ["table1_g0.5"]
+    with pytest.raises(ValueError, match="unknown rq9; valid: rq3, at_optimum, rq4, table1, transfer"):
+        cmp.select("rq9", every)
+    assert cmp.methods_run("bo,esc") == ["esc", "bo", "fixed", "oracle"]
+    with pytest.raises(ValueError, match="unknown gp"):
+        cmp.methods_run("gp")
+    # every table1 level on one floor (one sweep), the logout its own
+    assert {s.floor.key for s in every if s.group in ("table1", "rq4")} == {"MAP2_r1600", "MAP2_r1600_logout"}
+
+
+def test_transfer_starts_at_the_reference_oracle_clipped_into_the_test_map():
+    sc = next(s for s in cmp.scenarios() if s.name == "transfer_MAP1_N1_r300")
+    assert cmp.start_values(sc, {"MAP1_r300": (0.75, 4.0)}) == (1.375, 4.0)  # MAP1_N1 gamma [1.375, 7.625]
+    rq3 = next(s for s in cmp.scenarios() if s.name == "rq3_rho1")
+    assert cmp.start_values(rq3, {}) == (None, 1.0)
+    with pytest.raises(KeyError):
+        cmp.start_values(sc, {})
+
+
+# --- one tiny study ----------------------------------------------------------
+@pytest.fixture(scope="module")
+def local_ray():
+    ray = pytest.importorskip("ray")
+    from fc_harness import runner
+
+    assert not ray.is_initialized()
+    os.environ.pop("RAY_ADDRESS", None)
+    runner.connect(2)
+    yield
+    ray.shutdown()
+
+
+def test_a_tiny_study_writes_its_table_and_plots_and_a_rerun_runs_nothing(tmp_path, local_ray, capsys):
+    argv = ["tuners", "--out", str(tmp_path), "--scenarios", "rq3_rho2", "--methods", "esc,fixed", "--hours",
+            "0.25", "--seeds", "2", "--grid", "2", "--sweep-seeds", "1", "--jobs", "1"]
+    assert experiments.main(argv) == 0
+    out = capsys.readouterr().out
+    assert "4 runs, 0 already done, 4 to run" in out and "6 runs, 0 already done, 6 to run" in out
+    for name in ("results.md", "results.json", "rq3_rho2.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    runs = {p.stem: json.loads(p.read_text()) for p in (tmp_path / "runs").iterdir()}
+    assert sorted(runs) == sorted([f"rq3_rho2_{m}_s{s}" for m in ("esc", "fixed") for s in (1, 2)]
+                                  + ["oracle_MAP1_r300_s1", "oracle_MAP1_r300_s2"]
+                                  + [cmp._sweep_name(cmp.REFERENCE_FLOOR, p, 1001) for p in cmp.grid("MAP1", 2)])
+    res = json.loads((tmp_path / "results.json").read_text())
+    oracle = res["oracles"]["MAP1_r300"]
+    assert (oracle["gamma"], oracle["rho"]) in cmp.grid("MAP1", 2)
+    sweep = {tuple(p): experiments.rate(runs[cmp._sweep_name(cmp.REFERENCE_FLOOR, p, 1001)], 600.0)
+             for p in cmp.grid("MAP1", 2)}
+    assert (oracle["gamma"], oracle["rho"]) == max(sweep, key=sweep.get)
+    held = runs["oracle_MAP1_r300_s2"]["esc_updates"][-1]["parameters"]
+    assert (held["gamma"]["applied_raw"], held["rho"]["applied_raw"]) == pytest.approx((oracle["gamma"],
+                                                                                        oracle["rho"]))
+    tuners = res["scenarios"][0]["tuners"]
+    assert list(tuners) == ["esc", "fixed", "oracle"]
+    assert tuners["fixed"]["gain_after_warmup_pct"] == [0.0, 0.0, 0.0]
+    assert tuners["esc"]["after_warmup"] == [experiments.rate(runs[f"rq3_rho2_esc_s{s}"], 600.0) for s in (1, 2)]
+    table = (tmp_path / "results.md").read_text()
+    assert all(f"| rq3_rho2 | {m} |" in table for m in ("esc", "fixed", "oracle"))
+
+    mtimes = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "runs").iterdir()}
+    assert experiments.main(argv) == 0
+    out = capsys.readouterr().out
+    assert "4 runs, 4 already done, 0 to run" in out and "6 runs, 6 already done, 0 to run" in out
+    assert {p.name: p.stat().st_mtime_ns for p in (tmp_path / "runs").iterdir()} == mtimes
