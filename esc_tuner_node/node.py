@@ -58,6 +58,7 @@ from fc_bag.fsio import WriteError, write_atomic
 from fc_ros.launch import StartupError, run_node
 from fc_ros.params import ParamSpec, check_overrides, declare, values
 from fc_ros.qos import ESC_STATE_QOS, THROUGHPUT_QOS
+from fc_ros.run_id import RunFilter
 from fc_ros.time import to_msg, to_s
 from msgs_schema.msg import EscParameter, EscState, Throughput
 
@@ -83,6 +84,8 @@ PARAMS = (
     ParamSpec("dither_gradient_ref", 0.2, "Adaptive dither: gradient magnitude that keeps the full amplitude",
               1e-6, 1e3, read_only=True),
     ParamSpec("dither_tau_s", 3600.0, "Adaptive dither: decay time constant (s)", 1.0, 1e6, read_only=True),
+    ParamSpec("run_id", "", "Run id stamped on /esc/state; /throughput of another run id is ignored "
+              "('': stamps none, takes any)", read_only=True),
     ParamSpec("state_file", "", "JSON file to save the tuner's state to and resume from", read_only=True),
     ParamSpec("pick_capacity", 0.0, "Stations' pick capacity (per hour): windows with more than twice it are "
               "refused; 0 = no check", 0.0, 1e9, read_only=True),
@@ -152,6 +155,7 @@ class EscTunerNode(Node):
         self._t_k = self._tuner.t_s  # start of the interval being measured
         self._update_index = round(self._t_k / self._dt_s)
         self._intake = WindowIntake(self._t_k, self._dt_s, p["pick_capacity"], THROUGHPUT_QOS.depth)
+        self._run = RunFilter(p["run_id"])
         self._windows: dict[float, dict] = {}  # t_end -> window row (t_start, t_end, completed), taken
         # node -> (future, param idx, first sent, request, last sent)
         self._pending: dict[str, tuple[object, list[int], float, SetParameters.Request, float]] = {}
@@ -305,6 +309,12 @@ class EscTunerNode(Node):
         return None if clock.ros_time_is_active and now_ns == 0 else now_ns * 1e-9
 
     def _on_window(self, msg: Throughput) -> None:
+        taken, first = self._run.admits(msg.run_id)
+        if first:
+            self.get_logger().warning(f"ignoring /throughput of run {msg.run_id!r}: this run is "
+                                      f"{self._run.run_id!r} (another run's simulator on this domain?)")
+        if not taken:
+            return
         t_end, t_start = to_s(msg.window_end), to_s(msg.window_start)
         if not math.isfinite(msg.rate_per_hour) or msg.rate_per_hour < 0 or t_end <= t_start:
             self.get_logger().warning(f"ignoring a bad throughput window ending at t={t_end:g} s")
@@ -386,7 +396,8 @@ class EscTunerNode(Node):
 
     def _publish(self, t_s: float, y: float, hold_reason: str = "", save: bool = True) -> None:
         nominal = self._tuner.nominal_throughput
-        msg = EscState(update_index=self._update_index, active=self._p["active"], throughput=float(y),
+        msg = EscState(run_id=self._run.run_id, update_index=self._update_index, active=self._p["active"],
+                       throughput=float(y),
                        throughput_normalised=float(y / nominal) if nominal and math.isfinite(y) else math.nan)
         msg.header.stamp = to_msg(t_s)
         default = (not hold_reason and self._p["active"], hold_reason)

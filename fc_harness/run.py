@@ -27,6 +27,7 @@ import shutil
 import signal
 import sys
 import time
+import uuid
 from pathlib import Path
 
 from fc_bag.reader import BagError
@@ -159,8 +160,9 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
     tuned = [t for t in args.tuned.split(",") if t]
     ranges, capacity = map_facts(args.map)
     gamma0 = default_initial("gamma", ranges) if args.gamma is None else args.gamma
+    run_id = uuid.uuid4().hex[:12]  # on every window and ESC state: another run's messages are ignored
     esc_params = {"active": args.policy == "esc", "tuned": tuned, "state_file": str(out / "esc_state.json"),
-                  "use_sim_time": True, "pick_capacity": capacity, "seed": args.seed}
+                  "use_sim_time": True, "pick_capacity": capacity, "seed": args.seed, "run_id": run_id}
     initial = {"gamma": gamma0, "rho": args.rho}
     for name in tuned:
         if name in BUILTIN:
@@ -176,7 +178,7 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
     except ValueError as err:
         raise ValueError(f"{args.map}: {err}") from None
     sim_params = {
-        "map": args.map, "robots": args.robots, "seed": args.seed, "duration_s": args.hours * 3600.0,
+        "run_id": run_id, "map": args.map, "robots": args.robots, "seed": args.seed, "duration_s": args.hours * 3600.0,
         "rho": args.rho, "real_time_factor": args.rtf, "lockstep": args.rtf == 0.0,
         "sync_period_s": float(esc_params.get("dt_s", 300.0)), "wait_for_subscribers": 3,
         "logout_fraction": args.logout_fraction, "logout_time_s": args.logout_time_s,
@@ -194,7 +196,7 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
         NodeProcess("fc_sim_node", "fc_sim_node.node", sim_params),
         NodeProcess("esc_tuner_node", "esc_tuner_node.node", esc_params),
     ]
-    config = {"policy": args.policy, "map": args.map, "robots": args.robots, "hours": args.hours,
+    config = {"run_id": run_id, "policy": args.policy, "map": args.map, "robots": args.robots, "hours": args.hours,
               "seed": args.seed, "rho0": args.rho, "gamma0": gamma0, "tuned": tuned, "rtf": args.rtf,
               "logout_fraction": args.logout_fraction, "esc": esc_params, "sim": sim_params,
               "warmup_s": float(esc_params.get("warmup_s", 600.0)), "respawn": args.respawn}

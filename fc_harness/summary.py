@@ -9,9 +9,12 @@ Shape (the analysis commands read exactly this)::
                                             "high_passed", "demodulated", "gradient", "set_ok"}}}],
      "sim": {...the simulator's own end-of-run totals...},
      "totals": {...},
-     "bag": {"path", "topics": {topic: count}, "complete", "problems": [line, ...]}}
+     "bag": {"path", "topics": {topic: count}, "complete", "problems": [line, ...],
+             "other_runs_ignored": {run id: messages}}}
 
-A window or an update recorded twice (a respawned node sends again what it
+Windows and updates stamped with another run id than the config's
+``run_id`` (another run on the domain) are left out and counted in
+``other_runs_ignored``. A window or an update recorded twice (a respawned node sends again what it
 sent before it died) is kept once, its first copy. Floats that are NaN become null, so the file is standard JSON. Only
 :func:`build_summary` needs ROS (rclpy's deserialization, imported when
 called); the in-process mode uses the rest without it.
@@ -33,6 +36,7 @@ from pathlib import Path
 from esc_tuner_node.throughput import interval_throughput
 from fc_bag.fsio import write_atomic
 from fc_bag.reader import Bag
+from fc_ros.run_id import RunFilter
 from fc_ros.time import to_s
 
 WINDOW_FIELDS = ("completed", "rate_per_hour", "rho", "queue_limit", "mean_retrieval_time_s",
@@ -100,8 +104,11 @@ def build_summary(bag_dir: Path, config: dict) -> dict:
     types = {name: message_type(t.type) for name, t in bag.info.topics.items()
              if name in ("/throughput", "/esc/state", "/sim_summary")}
     windows, updates, sim = [], [], {}
+    run = RunFilter(config.get("run_id", ""))
     for m in bag.messages(topics=list(types)):
         msg = deserialize_message(m.data, types[m.topic])
+        if m.topic != "/sim_summary" and not run.admits(msg.run_id)[0]:
+            continue
         if m.topic == "/throughput":
             windows.append(_window(msg))
         elif m.topic == "/esc/state":
@@ -120,7 +127,7 @@ def build_summary(bag_dir: Path, config: dict) -> dict:
         "totals": totals(windows, config.get("warmup_s", 600.0)),
         "bag": {"path": str(bag_dir), "complete": bag.info.complete,
                 "topics": {name: t.message_count for name, t in bag.info.topics.items()},
-                "problems": problems},
+                "problems": problems, "other_runs_ignored": run.refused},
     })
 
 

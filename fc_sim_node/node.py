@@ -56,6 +56,7 @@ from fc_digout.plan import DigoutRequest, Plan, PlannerUnavailable
 from fc_ros.launch import StartupError, run_node
 from fc_ros.params import ParamSpec, declare, values
 from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
+from fc_ros.run_id import RunFilter
 from fc_ros.time import to_msg, to_s
 from fc_sim_node import checkpoint
 from fc_sim_node.floor import FloorError, load_floor
@@ -85,6 +86,8 @@ PARAMS = (
               read_only=True),
     ParamSpec("startup_timeout_s", 60.0, "Wall seconds to wait for the planner and the subscribers at start",
               0.1, 86_400.0, read_only=True),
+    ParamSpec("run_id", "", "Run id stamped on /throughput; /esc/state of another run id is ignored "
+              "('': stamps none, takes any)", read_only=True),
     ParamSpec("hold", False, "Lockstep: hold sim time at the next sync point while true (fc-run sets it "
               "while a respawned recorder subscribes)"),
     ParamSpec("wait_for_subscribers", 0, "Start once /throughput has this many subscribers", 0, 100, read_only=True),
@@ -110,8 +113,9 @@ class RunError(Exception):
     """The run cannot go on (planner gone, tuner silent in lockstep)."""
 
 
-def throughput_msg(r: WindowReport) -> Throughput:
+def throughput_msg(r: WindowReport, run_id: str = "") -> Throughput:
     return Throughput(
+        run_id=run_id,
         window_start=to_msg(r.t_start),
         window_end=to_msg(r.t_end),
         completed=r.completed,
@@ -159,6 +163,7 @@ class SimNode(Node):
         self._loop: dict = {}  # the run loop's next instants, from a checkpoint
         self._resumed = False  # until the first sync point after a resume
         self._summary_readers = 0  # most /sim_summary subscribers seen at a sync point
+        self._run = RunFilter(p["run_id"])
         self._last_esc: EscState | None = None
         self.planner_timeouts = 0
         self.sim = self._resume(floor) if p["checkpoint_file"] and os.path.exists(p["checkpoint_file"]) \
@@ -222,6 +227,14 @@ class SimNode(Node):
         self._p = values(self, PARAMS)
 
     def _on_esc_state(self, msg: EscState) -> None:
+        taken, first = self._run.admits(msg.run_id)
+        if first:
+            why = (f"ignoring /esc/state of run {msg.run_id!r}: this run is {self._run.run_id!r} "
+                   f"(another run's tuner on this domain?)")
+            self.get_logger().warning(why)
+            self._diagnose("run_id", DiagnosticStatus.WARN, why)
+        if not taken:
+            return
         if to_s(msg.header.stamp) >= self._esc_stamp_s:
             self._esc_stamp_s, self._last_esc = to_s(msg.header.stamp), msg
 
@@ -386,7 +399,7 @@ class SimNode(Node):
 
     def _publish_windows(self, reports: list[WindowReport]) -> None:
         for report in reports:
-            self._throughput_pub.publish(throughput_msg(report))
+            self._throughput_pub.publish(throughput_msg(report, self._p["run_id"]))
         if reports:
             self._publish_status(reports[-1].t_end)
 
@@ -452,7 +465,8 @@ class SimNode(Node):
         self.finished = True
         if p["checkpoint_file"]:  # the run is over: a later start with this file begins a new one
             os.remove(p["checkpoint_file"])
-        summary = {**self.sim.summary(), "planner_timeouts": self.planner_timeouts}
+        summary = {**self.sim.summary(), "planner_timeouts": self.planner_timeouts,
+                   **({"other_runs_ignored": dict(self._run.refused)} if self._run.refused else {})}
         self._summary_pub.publish(String(data=json.dumps(summary, default=str)))
         done = summary.get("completed")
         self.get_logger().info(f"run finished at t={self.sim.now:g} s: {done} retrievals")

@@ -56,16 +56,16 @@ class Floor:
             assert time.monotonic() < deadline, "timed out"
             self.executor.spin_once(timeout_sec=0.05)
 
-    def window(self, t_end, completed, rate=None, length_s=60.0):
+    def window(self, t_end, completed, rate=None, length_s=60.0, run_id=""):
         from fc_ros.time import to_msg
 
         msg = self.Throughput(window_start=to_msg(t_end - length_s), window_end=to_msg(t_end), completed=completed,
-                              rate_per_hour=float(completed * 60 if rate is None else rate))
+                              rate_per_hour=float(completed * 60 if rate is None else rate), run_id=run_id)
         self.pub.publish(msg)
 
-    def step(self, t_end, completed):
+    def step(self, t_end, completed, run_id=""):
         """Publish a window and wait for the tuner's state stamped at its end."""
-        self.window(t_end, completed)
+        self.window(t_end, completed, run_id=run_id)
         self.spin_until(lambda: self.states and self.states[-1].header.stamp.sec == int(t_end))
         return self.states[-1]
 
@@ -199,3 +199,18 @@ def test_no_initial_value_starts_at_the_default_on_the_given_range(floor, start_
     start_tuner(tmp_path / "esc.json", extra={"gamma.initial": None, "gamma.lower": "0.5", "gamma.upper": "5.5"})
     floor.spin_until(lambda: floor.gamma() != 0.0 and floor.pub.get_subscription_count() >= 1)
     assert floor.gamma() == pytest.approx(2.5)
+
+
+def test_a_tuner_with_a_run_id_takes_only_its_runs_windows_and_stamps_its_states(floor, start_tuner, tmp_path):
+    tuner = start_tuner(tmp_path / "esc.json", {"run_id": "run_a"})
+    floor.spin_until(lambda: floor.gamma() == 8.0 and floor.pub.get_subscription_count() >= 1)
+    first = floor.step(60.0, 80, run_id="run_a")
+    assert first.run_id == "run_a" and first.update_index == 1
+    floor.window(120.0, 10, run_id="run_b")  # another run's simulator on the domain
+    floor.window(120.0, 20)                   # a simulator started without a run id
+    second = floor.step(120.0, 81, run_id="run_a")
+    assert second.update_index == 2 and second.throughput == pytest.approx(81 * 60.0)
+    assert [s.header.stamp.sec for s in floor.states if s.update_index > 0] == [60, 120]
+    out = _drain(tuner)
+    assert "ignoring /throughput of run 'run_b': this run is 'run_a'" in out
+    assert out.count("ignoring /throughput of run 'run_b'") == 1, "one warning per foreign run"

@@ -60,6 +60,13 @@ def test_bag_decodes_independently_and_holds_every_topic(esc_run):
     assert [m.completed for m in decoded["/throughput"]] == [w["completed"] for w in summary["windows"]]
 
 
+def test_every_window_and_state_carries_the_runs_id(esc_run):
+    decoded = _decoded(esc_run / "bag")
+    run_id = json.loads((esc_run / "summary.json").read_text())["config"]["run_id"]
+    assert len(run_id) == 12
+    assert {m.run_id for topic in ("/throughput", "/esc/state") for m in decoded[topic]} == {run_id}
+
+
 def test_tuner_changes_parameters_during_the_run(esc_run):
     decoded = _decoded(esc_run / "bag")
     sets = [(e.node, p.name, p.value.double_value) for e in decoded["/parameter_events"]

@@ -9,3 +9,6 @@ bool active
 float64 throughput
 float64 throughput_normalised
 EscParameter[] parameters
+# The run the update belongs to (fc-run's run id; empty for a tuner started
+# without one). A simulator with a run id ignores states of another.
+string run_id

@@ -22,3 +22,6 @@ float64 lane_occupancy
 # Robot counts per state at window end, aligned with robot_state_names.
 string[] robot_state_names
 uint32[] robot_state_counts
+# The run the window belongs to (fc-run's run id; empty for a simulator started
+# without one). A tuner with a run id ignores windows of another.
+string run_id
