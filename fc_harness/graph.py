@@ -13,6 +13,7 @@ harness dies, however it dies (``PR_SET_PDEATHSIG``): no node outlives it.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
 import random
@@ -102,11 +103,14 @@ class NodeProcess:
         return None if self.proc is None else self.proc.poll()
 
     def stop(self, timeout_s: float = 10.0) -> int | None:
-        """SIGINT, then SIGKILL of its whole process group after ``timeout_s``
-        (a frozen node, or one that ignores SIGINT); returns the exit code."""
+        """SIGINT, and SIGCONT so that a stopped (SIGSTOP) node can take it, as
+        systemd does; then SIGKILL of its whole process group after
+        ``timeout_s`` (a hung node, or one that ignores SIGINT); returns the exit code."""
         if self.proc is None or self.proc.poll() is not None:
             return self.returncode()
         self.proc.send_signal(signal.SIGINT)
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.proc.pid, signal.SIGCONT)
         try:
             return self.proc.wait(timeout_s)
         except subprocess.TimeoutExpired:

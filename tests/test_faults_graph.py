@@ -116,12 +116,8 @@ def test_a_simulator_stopped_before_the_end_marks_the_run_incomplete(tmp_path):
     assert _gone(run)
 
 
-def test_a_planner_frozen_for_a_while_is_named_asked_again_and_the_run_unchanged(tmp_path):
-    args = ("--hours", "0.5", "--seed", "3", "--sim", "planner_timeout_s=0.5", "--floor-view-s", "0")
-    still = Run(tmp_path / "still", *args)
-    code, _, err = still.finish()
-    assert code == 0, err
-    run = Run(tmp_path / "frozen", *args)
+def test_a_planner_frozen_for_a_while_is_named_asked_again_and_the_run_unchanged(tmp_path, undisturbed):
+    run = Run(tmp_path / "frozen", *RESPAWN_ARGS, "--sim", "planner_timeout_s=0.5")  # the later value counts
     run.wait_until_under_way()
     planner = run.node_pid("planner_node.node")
     os.kill(planner, signal.SIGSTOP)
@@ -133,8 +129,8 @@ def test_a_planner_frozen_for_a_while_is_named_asked_again_and_the_run_unchanged
     assert "planner /planner_node (/plan_digout) did not answer within 0.5 s" in log
     summary = run.summary()
     assert summary["sim"]["planner_timeouts"] >= 2
-    assert summary["windows"] == still.summary()["windows"], "a retried plan is the plan"
-    assert summary["sim"]["planner_failures"] == still.summary()["sim"]["planner_failures"]
+    assert summary["windows"] == undisturbed["windows"], "a retried plan is the plan"
+    assert summary["sim"]["planner_failures"] == undisturbed["sim"]["planner_failures"]
 
 
 RESPAWN_ARGS = ("--hours", "0.5", "--seed", "3", "--floor-view-s", "0", "--sim", "planner_timeout_s=1.0")
