@@ -37,11 +37,11 @@ With ``--all`` topics are subscribed as they are discovered.
 
 Status: every ``status_period_s`` (0.5 s) of wall time the recorder publishes
 a ``diagnostic_msgs/DiagnosticArray`` on ``/diagnostics`` with one status,
-name ``fc_bag_recorder``, values ``file`` (the bag file it writes), ``topics``
+name ``fc_bag_recorder``, values ``pid`` (its process id), ``file`` (the bag file it writes), ``topics``
 (recorded), ``waiting`` (topics with a publisher in the graph it has not
 matched yet, comma-separated) and ``ready`` (``true`` when none is waiting):
-level OK when ready, WARN otherwise. fc-run holds a lockstep run until a
-respawned recorder reports ready in its new file, so no window is lost.
+level OK when ready, WARN otherwise. fc-run holds a lockstep run until the
+respawned recorder's process reports ready, so no window is lost.
 
 A topic enters the bag (its channel, with ``offered_qos_profiles``) once it
 has a publisher: at subscription if one is known, else when the graph shows
@@ -52,6 +52,7 @@ in the bag.
 
 import argparse
 import functools
+import os
 import sys
 import time
 
@@ -134,7 +135,8 @@ class Recorder:
             level=DiagnosticStatus.WARN if waiting else DiagnosticStatus.OK, name="fc_bag_recorder",
             message=f"waiting for {', '.join(waiting)}" if waiting else f"recording {len(self.topics)} topics",
             hardware_id=str(self._writer.path),
-            values=[KeyValue(key="file", value=str(self._writer.path)),
+            values=[KeyValue(key="pid", value=str(os.getpid())),
+                    KeyValue(key="file", value=str(self._writer.path)),
                     KeyValue(key="topics", value=",".join(self.topics)),
                     KeyValue(key="waiting", value=",".join(waiting)),
                     KeyValue(key="ready", value="false" if waiting else "true")])

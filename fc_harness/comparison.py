@@ -38,16 +38,16 @@ import numpy as np
 from esc_tuner_node.throughput import TIME_EPS_S
 from esc_tuner_node.tuners import METHODS
 from fc_harness.experiments import (
-    _plt,
-    _save,
     applied_mean,
     gain_pct,
     gamma_at,
     map_range,
     md_table,
     mean_ci,
+    pyplot,
     rate,
     run_all,
+    save_results,
 )
 from fc_harness.inprocess import RunSpec
 from fc_sim_node.simulation import rq4_events
@@ -270,6 +270,9 @@ def _check(a: argparse.Namespace) -> tuple[list[Scenario], list[str]]:
         raise ValueError("--map and --robots do not apply: each scenario has its floor")
     if a.grid < 1 or a.sweep_seeds < 1:
         raise ValueError("--grid and --sweep-seeds must be >= 1")
+    if a.hours * 3600.0 <= WARMUP_S:
+        raise ValueError(f"--hours must be > {WARMUP_S / 3600.0:.2f}: throughput counts from {WARMUP_S:g} s "
+                         "(and the time to the oracle needs a trailing hour after that)")
     if a.seeds > SWEEP_SEED_OFFSET:
         raise ValueError(f"--seeds must be <= {SWEEP_SEED_OFFSET}: the sweep seeds start at seed0 + "
                          f"{SWEEP_SEED_OFFSET}, disjoint from the evaluation seeds")
@@ -357,13 +360,13 @@ def exp_tuners(a: argparse.Namespace, out: Path) -> None:
               f"Oracles ({a.grid} x {a.grid} grid, {a.sweep_seeds} sweep seeds from "
               f"{a.seed0 + SWEEP_SEED_OFFSET}):\n\n"
               + "".join(f"- {k}: gamma {o['gamma']:g}, rho {o['rho']:g}\n" for k, o in oracles.items()))
-    _save(out, {"hours": a.hours, "seeds": list(seeds), "grid": a.grid, "oracles": oracles, "scenarios": data},
+    save_results(out, {"hours": a.hours, "seeds": list(seeds), "grid": a.grid, "oracles": oracles, "scenarios": data},
           table, "Tuners compared")
 
 
 def _plot(out: Path, sc: Scenario, runs: Mapping[str, Sequence[dict]], entry: dict) -> None:
     """``<out>/<scenario>.png``: trailing throughput, gamma and rho applied, one line per tuner (seed seed0)."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     for m, summaries in runs.items():
         s = summaries[0]

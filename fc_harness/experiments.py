@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from esc_tuner_node.esc import EscSettings
 from esc_tuner_node.throughput import interval_throughput
 from fc_harness import runner
 from fc_harness.inprocess import RunSpec, parse_esc_overrides, parse_sim_overrides, run
@@ -74,8 +75,13 @@ def gamma_at(map_name: str, normalised: float) -> float:
 def _saved_matches(saved: dict | None, spec: RunSpec) -> bool:
     """A saved run is this spec's: every RunSpec field equal (initial gamma
     resolved; a field the saved run predates counts as its default, what
-    such a run did), and the same tuning ranges."""
+    such a run did), the same tuning ranges, and for a tuned run the same
+    law settings with their defaults resolved (a run saved before the
+    defaults changed, or without them, is run again)."""
     if saved is None:
+        return False
+    settings = json.loads(json.dumps(asdict(EscSettings(**spec.esc))))
+    if spec.policy != "fixed" and saved.get("config", {}).get("esc_settings") != settings:
         return False
     config, floor = saved.get("config", {}), _floor(spec.map)
     want = spec.resolved(floor)
@@ -138,7 +144,8 @@ def md_table(header: list[str], rows: list[list]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _plt():
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (files, no display)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -147,7 +154,8 @@ def _plt():
     return plt
 
 
-def _save(out: Path, results: dict, table: str, title: str) -> None:
+def save_results(out: Path, results: dict, table: str, title: str) -> None:
+    """``results.json`` and ``results.md`` (``title`` and ``table``) in ``out``; the table is printed too."""
     (out / "results.json").write_text(json.dumps(results, indent=1, default=str) + "\n")
     (out / "results.md").write_text(f"# {title}\n\n{table}")
     print(table)
@@ -198,8 +206,8 @@ def exp_rq3(a: argparse.Namespace, out: Path) -> None:
                          "fixed": fixed_rates, "esc": esc_rates})
     table = md_table(["robots", "rho0", "fixed /h (last 2 h)", "ESC /h (last 2 h)", "gain %", "CI lo", "CI hi",
                       "ESC rho (last 2 h)"], rows)
-    _save(out, {"rows": data}, table, "RQ3: fixed vs ESC, last 2 h")
-    plt = _plt()
+    save_results(out, {"rows": data}, table, "RQ3: fixed vs ESC, last 2 h")
+    plt = pyplot()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
     for rho0 in (1.0, 2.0, 3.0):
         sel = [r for r in rows if r[1] == rho0]
@@ -258,7 +266,7 @@ def exp_gamma(a: argparse.Namespace, out: Path) -> None:
     table += (f"\nDig cost = {lo:g} + level x {hi - lo:g} (the map's gamma range [{lo:g}, {hi:g}]); both "
               f"parameters adapted; {len(seeds)} paired seeds; normalised by the fixed policy at "
               f"{levels[0]:g} ({ref:.0f}/h over the last 2 h).\n")
-    _save(out, {"rows": data, "reference_rate_per_hour": float(ref), "gamma_range": [lo, hi]}, table,
+    save_results(out, {"rows": data, "reference_rate_per_hour": float(ref), "gamma_range": [lo, hi]}, table,
           f"Dig-cost table: {map_name}, {robots} robots")
 
 
@@ -314,8 +322,8 @@ def exp_optimum(a: argparse.Namespace, out: Path) -> None:
     table += (f"\nFixed gamma at 7 points of {map_name}'s range [{lo:g}, {hi:g}] and at {levels[-2]:g}, "
               f"{levels[-1]:g}; {a.hours:g} h, {len(seeds)} seeds; throughput after warm-up (after the logout "
               f"+ 30 min for the logout case). Interior: the best gamma beats both ends, paired seeds, 95 %.\n")
-    _save(out, {"rows": data, "gamma_range": [lo, hi]}, table, f"Fixed-gamma throughput on {map_name}")
-    plt = _plt()
+    save_results(out, {"rows": data, "gamma_range": [lo, hi]}, table, f"Fixed-gamma throughput on {map_name}")
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for d in data:
         vals = [d["rates"][f"{g:g}"] for g in levels]
@@ -383,7 +391,7 @@ def exp_transfer(a: argparse.Namespace, out: Path) -> None:
              f"best on MAP1/300). Worst seed {min(all_gains):+.1f}%, best {max(all_gains):+.1f}%.\n"
     if clipped:
         table += f"gamma clipped into the range of {', '.join(clipped)}.\n"
-    _save(out, {"rows": rows, "gains": all_gains, "fixed": [best_rho, best_gamma]}, table, "Transfer regret")
+    save_results(out, {"rows": rows, "gains": all_gains, "fixed": [best_rho, best_gamma]}, table, "Transfer regret")
 
 
 def exp_rq4(a: argparse.Namespace, out: Path) -> None:
@@ -411,8 +419,8 @@ def exp_rq4(a: argparse.Namespace, out: Path) -> None:
     mean = [float(np.mean([d[k] for d in per_seed])) for k in ("pre", "post", "full", "rho_pre", "rho_post")]
     rows.append(["Mean", math.nan, *mean])
     table = md_table(["seed", "logout (min)", "Δ% pre", "Δ% post", "Δ% full", "ρ pre", "ρ post"], rows)
-    _save(out, {"per_seed": per_seed, "mean": mean}, table, f"RQ4: 50% station logout, {a.map or 'MAP2'}")
-    plt = _plt()
+    save_results(out, {"per_seed": per_seed, "mean": mean}, table, f"RQ4: 50% station logout, {a.map or 'MAP2'}")
+    plt = pyplot()
     s = a.seed0
     fig, axes = plt.subplots(2, 2, figsize=(11, 5), sharex=True, sharey="row")
     for col, policy in enumerate(("fixed", "esc")):

@@ -251,6 +251,7 @@ def run(spec: RunSpec, progress: Callable[[float, float], None] | None = None,
     windows += [window_row(r) for r in sim.run_until(end_s)]
     config = dataclasses.asdict(spec)
     config.update(wall_s=time.monotonic() - wall0, warmup_s=settings.warmup_s, mode="in-process",
-                  ranges={p.name: [p.lower, p.upper] for p in seeker.params})
+                  ranges={p.name: [p.lower, p.upper] for p in seeker.params},
+                  esc_settings=dataclasses.asdict(settings))  # the law's settings, defaults resolved
     return clean({"config": config, "windows": windows, "esc_updates": updates, "sim": sim.summary(),
                   "totals": totals(windows, settings.warmup_s)})

@@ -207,10 +207,12 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
 class Progress:
     """Listens to /throughput and /esc/state and prints a line now and then."""
 
-    def __init__(self, node, total_s: float):
+    def __init__(self, node, total_s: float, run_id: str = ""):
         from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
+        from fc_ros.run_id import RunFilter
         from msgs_schema.msg import EscState, Throughput
 
+        self._run = RunFilter(run_id)  # another run's messages are not this run's progress
         self.total_s = total_s
         self.t_s = 0.0
         self.rate = float("nan")
@@ -222,10 +224,14 @@ class Progress:
         node.create_subscription(EscState, "/esc/state", self._on_state, LATCHED_QOS)
 
     def _on_window(self, msg) -> None:
+        if not self._run.admits(msg.run_id)[0]:
+            return
         self.t_s = to_s(msg.window_end)
         self.rate = msg.rate_per_hour
 
     def _on_state(self, msg) -> None:
+        if not self._run.admits(msg.run_id)[0]:
+            return
         self.params = {p.name: p.applied_raw for p in msg.parameters}
         for p in msg.parameters:
             if p.set_ok:
@@ -299,54 +305,67 @@ def claim_domain(graph: Graph, chosen: bool, tries: int = 5) -> None:
 
 class RecorderHandshake:
     """Holds a lockstep run while a respawned recorder subscribes, so that it
-    misses no window: :meth:`hold` sets the simulator's ``hold`` parameter
-    before the recorder starts again; :meth:`poll` clears it once the
-    recorder's status on ``/diagnostics`` (fc_bag.recorder, "Status") reports
-    it ready in a new bag file. Meanwhile the simulator waits at its next
-    sync point, within its ``sync_timeout_s``. A set that gets no answer
-    within ``SET_TIMEOUT_S`` is reported on stderr and tried again at the next poll."""
+    misses no window. :meth:`hold` asks the simulator to hold (its ``hold``
+    parameter) before the recorder starts again; :meth:`poll` asks again
+    until the simulator has taken it, and clears it once the new recorder
+    process (its pid) reports on ``/diagnostics`` (fc_bag.recorder, "Status")
+    that it is ready. Meanwhile the simulator waits at its next sync point,
+    within its ``sync_timeout_s``; a simulator respawned meanwhile starts held
+    (:meth:`params_for`). Nothing is held in a live (non-lockstep) run."""
 
-    SET_TIMEOUT_S = 5.0
+    SET_TIMEOUT_S = 2.0
 
-    def __init__(self, node, executor, sim_node: str = "fc_sim_node"):
+    def __init__(self, node, executor, recorder: NodeProcess, lockstep: bool, sim_node: str = "fc_sim_node"):
         from diagnostic_msgs.msg import DiagnosticArray
         from rcl_interfaces.srv import SetParameters
 
         self._executor = executor
+        self._recorder, self._lockstep = recorder, lockstep
         self._client = node.create_client(SetParameters, f"/{sim_node}/set_parameters")
         node.create_subscription(DiagnosticArray, "/diagnostics", self._on_status, 10)
-        self._file: str | None = None  # the file the recorder last reported
-        self._ready = False
-        self._held_file: str | None = None
-        self.holding = False
+        self._ready_pids: set[int] = set()  # recorder processes that reported ready
+        self.holding = False  # the run should hold; _held: the simulator has taken it
+        self._held = False
 
     def _on_status(self, msg) -> None:
         for status in msg.status:
-            if status.name == "fc_bag_recorder":
-                values = {kv.key: kv.value for kv in status.values}
-                self._file, self._ready = values.get("file"), values.get("ready") == "true"
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name == "fc_bag_recorder" and values.get("ready") == "true" and values.get("pid", "").isdigit():
+                self._ready_pids.add(int(values["pid"]))
 
     def hold(self, name: str) -> None:
-        if name == "recorder":
-            self._held_file, self.holding = self._file, self._set(True) or True
+        """Before ``name`` is started again: hold the run if it is the recorder."""
+        if name == "recorder" and self._lockstep:
+            self.holding, self._held = True, False
+            self.poll()
+
+    def params_for(self, name: str) -> dict:
+        """Parameters a respawned ``name`` starts with on top of its own: a held simulator stays held."""
+        return {"hold": self.holding} if name == "fc_sim_node" else {}
 
     def poll(self) -> None:
-        if self.holding and self._ready and self._file != self._held_file and self._set(False):
+        if not self.holding:
+            return
+        if not self._held:
+            self._held = self._set(True)
+        elif self._recorder.proc is not None and self._recorder.proc.pid in self._ready_pids and self._set(False):
             self.holding = False
-            print(f"fc-run: the respawned recorder is recording into {self._file}; the run goes on",
-                  file=sys.stderr, flush=True)
+            print("fc-run: the respawned recorder is ready; the run goes on", file=sys.stderr, flush=True)
 
     def _set(self, value: bool) -> bool:
+        """Set the simulator's hold; False (said on stderr) when it did not take it in SET_TIMEOUT_S."""
         from rcl_interfaces.srv import SetParameters
         from rclpy.parameter import Parameter
 
-        future = self._client.call_async(SetParameters.Request(parameters=[Parameter("hold", value=value)
-                                                                           .to_parameter_msg()]))
+        request = SetParameters.Request(parameters=[Parameter("hold", value=value).to_parameter_msg()])
+        future = self._client.call_async(request)
         self._executor.spin_until_future_complete(future, timeout_sec=self.SET_TIMEOUT_S)
         result = future.result() if future.done() else None
         if result is None or not result.results[0].successful:
+            self._client.remove_pending_request(future)
             print(f"fc-run: setting hold={value} on fc_sim_node failed"
-                  f"{': ' + result.results[0].reason if result else ': no answer'}", file=sys.stderr, flush=True)
+                  f"{': ' + result.results[0].reason if result else ': no answer'}; trying again",
+                  file=sys.stderr, flush=True)
             return False
         return True
 
@@ -396,14 +415,16 @@ def run_graph(graph: Graph, total_s: float, timeout_s: float) -> float:
     node = rclpy.create_node("fc_run_progress", context=ctx)
     executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
-    progress = Progress(node, total_s)
-    handshake = RecorderHandshake(node, executor)
+    sim = next(n for n in graph.nodes if n.name == "fc_sim_node")
+    progress = Progress(node, total_s, str(sim.params.get("run_id", "")))
+    recorder = next(n for n in graph.nodes if n.name == "recorder")
+    handshake = RecorderHandshake(node, executor, recorder, bool(sim.params.get("lockstep")))
+    fresh = _fresh(executor, progress.applied_on)
     t0 = time.monotonic()
     try:
         graph.start()
-        sim = next(n for n in graph.nodes if n.name == "fc_sim_node")
         while True:
-            graph.check(finished={"fc_sim_node"}, params_for=_fresh(executor, progress.applied_on),
+            graph.check(finished={"fc_sim_node"}, params_for=lambda name: {**fresh(name), **handshake.params_for(name)},
                         before_respawn=handshake.hold)
             if sim.returncode() == 0:
                 break

@@ -35,7 +35,8 @@ from pathlib import Path
 
 from esc_tuner_node.throughput import interval_throughput
 from fc_bag.fsio import write_atomic
-from fc_bag.reader import Bag
+from fc_bag.reader import Bag, BagError
+from fc_bag.schema import type_hash
 from fc_ros.run_id import RunFilter
 from fc_ros.time import to_s
 
@@ -95,7 +96,8 @@ def build_summary(bag_dir: Path, config: dict) -> dict:
 
     Raises ``fc_bag.reader.CorruptBagError`` (a BagError: one line naming the
     file, the offset of each corrupt part and what is readable) for a corrupt
-    bag, BagError for a path that is not a bag.
+    bag, BagError for a path that is not a bag or a message that does not
+    decode with the installed type (a bag of an older msgs_schema).
     """
     from rclpy.serialization import deserialize_message
 
@@ -106,15 +108,23 @@ def build_summary(bag_dir: Path, config: dict) -> dict:
     windows, updates, sim = [], [], {}
     run = RunFilter(config.get("run_id", ""))
     for m in bag.messages(topics=list(types)):
-        msg = deserialize_message(m.data, types[m.topic])
-        if m.topic != "/sim_summary" and not run.admits(msg.run_id)[0]:
+        try:
+            msg = deserialize_message(m.data, types[m.topic])
+        except Exception as err:  # noqa: BLE001 - rclpy raises RMWError on a layout mismatch
+            t = bag.info.topics[m.topic]
+            raise BagError(f"{bag_dir}: {m.topic} cannot be read as the installed {t.type} (recorded with type hash "
+                           f"{t.type_description_hash or 'unknown'}, installed {type_hash(t.type) or 'unknown'}): "
+                           "a bag of an older msgs_schema? (docs/bags.md)") from err
+        if m.topic == "/sim_summary":
+            msg = json.loads(msg.data)
+        if not run.admits(msg.get("run_id", "") if m.topic == "/sim_summary" else msg.run_id)[0]:
             continue
         if m.topic == "/throughput":
             windows.append(_window(msg))
         elif m.topic == "/esc/state":
             updates.append(_esc_update(msg))
         else:
-            sim = json.loads(msg.data)
+            sim = {k: v for k, v in msg.items() if k != "run_id"}  # the config holds it
     # A respawned node sends again what it sent before it died (the simulator from its
     # checkpoint, a transient-local history to a respawned recorder): keep each once.
     windows = sorted({(r["t_start"], r["t_end"]): r for r in reversed(windows)}.values(), key=lambda r: r["t_end"])

@@ -465,16 +465,17 @@ class SimNode(Node):
         self.finished = True
         if p["checkpoint_file"]:  # the run is over: a later start with this file begins a new one
             os.remove(p["checkpoint_file"])
-        summary = {**self.sim.summary(), "planner_timeouts": self.planner_timeouts,
+        summary = {**self.sim.summary(), "run_id": self._run.run_id, "planner_timeouts": self.planner_timeouts,
                    **({"other_runs_ignored": dict(self._run.refused)} if self._run.refused else {})}
         self._summary_pub.publish(String(data=json.dumps(summary, default=str)))
         done = summary.get("completed")
         self.get_logger().info(f"run finished at t={self.sim.now:g} s: {done} retrievals")
         # Give subscribers (recorder, harness) a moment to take the last messages; first wait
-        # (bounded) for as many readers of the summary as the run had: a recorder respawned
-        # just now may not have subscribed yet, and the summary dies with this process.
-        self._spin_until(lambda: self._summary_pub.get_subscription_count() >= self._summary_readers,
-                         p["startup_timeout_s"])
+        # (bounded) for as many readers of the summary as the run had and for hold to clear:
+        # a recorder respawned just now may not have subscribed yet, and the summary and the
+        # windows' history die with this process.
+        self._spin_until(lambda: self._summary_pub.get_subscription_count() >= self._summary_readers
+                         and not self._p["hold"], p["startup_timeout_s"])
         linger_end = time.monotonic() + 1.0
         while time.monotonic() < linger_end and self.context.ok():
             self._executor.spin_once(timeout_sec=0.05)

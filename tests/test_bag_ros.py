@@ -265,7 +265,8 @@ def test_record_all_in_sim_time(tmp_path, rclpy_context, throughput_publisher):
 
 
 def test_the_recorder_reports_on_diagnostics_when_it_has_matched_every_publisher(tmp_path, rclpy_context):
-    """Not ready while a published topic it records is unmatched; ready, naming its file, once matched."""
+    """Its status names its process and file, and says ready once the topic published is matched
+    (the not-ready side: tests/test_recorder_handshake.py)."""
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.node import Node
 
@@ -284,11 +285,10 @@ def test_the_recorder_reports_on_diagnostics_when_it_has_matched_every_publisher
             return {kv.key: kv.value for kv in seen[-1].values} if seen else {}
 
         _wait_for(lambda: values().get("ready") == "true", proc, "no status from the recorder")
-        assert values()["waiting"] == "" and values()["topics"] == ""  # nothing published: nothing to wait for
         publisher = node.create_publisher(Throughput, "/throughput", RELIABLE)
         _wait_for(lambda: values().get("topics") == "/throughput" and values()["ready"] == "true", proc,
                   "the recorder never reported /throughput matched")
-        assert values()["file"] == str(tmp_path / "bag" / "bag_0.mcap")
+        assert values()["file"] == str(tmp_path / "bag" / "bag_0.mcap") and values()["pid"] == str(proc.pid)
         assert publisher.get_subscription_count() == 1
     finally:
         proc.send_signal(signal.SIGTERM)

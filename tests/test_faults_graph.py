@@ -133,7 +133,10 @@ def test_a_planner_frozen_for_a_while_is_named_asked_again_and_the_run_unchanged
     assert summary["sim"]["planner_failures"] == undisturbed["sim"]["planner_failures"]
 
 
-RESPAWN_ARGS = ("--hours", "0.5", "--seed", "3", "--floor-view-s", "0", "--sim", "planner_timeout_s=1.0")
+# nominal_windows=1: the law steps from 10 min on (the median of 5 would wait until 35 min),
+# so a node killed at 15 min leaves filters and an integrator that have moved.
+RESPAWN_ARGS = ("--hours", "0.5", "--seed", "3", "--floor-view-s", "0", "--sim", "planner_timeout_s=1.0",
+                "--esc", "nominal_windows=1")
 
 
 @pytest.fixture(scope="module")
@@ -141,7 +144,9 @@ def undisturbed(tmp_path_factory) -> dict:
     run = Run(tmp_path_factory.mktemp("undisturbed") / "run", *RESPAWN_ARGS)
     code, _, err = run.finish()
     assert code == 0, err
-    return run.summary()
+    summary = run.summary()
+    assert len({u["parameters"]["gamma"]["theta_hat"] for u in summary["esc_updates"]}) >= 3, "the law steps"
+    return summary
 
 
 def _same_run(got: dict, want: dict) -> None:
@@ -175,7 +180,7 @@ def test_a_respawned_recorder_continues_the_bag_and_misses_nothing(tmp_path, und
     os.kill(run.node_pid("fc_bag.recorder"), signal.SIGKILL)
     code, _, err = run.finish()
     assert "recorder exited with code -9; respawning it" in err
-    assert "the respawned recorder is recording into" in err
+    assert "the respawned recorder is ready; the run goes on" in err
     assert code == 0, err
     info = Bag(run.out / "bag").info
     assert len(info.files) == 2 and info.intact and info.complete

@@ -18,8 +18,14 @@ from fc_harness.run import TOPICS
 pytestmark = pytest.mark.ros
 
 
+# The nominal throughput from the first window after warm-up, so that the law steps
+# from 10 min on: with the default median of 5 windows it would step only after 35 min.
+LAW = {"nominal_windows": 1}
+
+
 def _run(out: Path, *extra: str) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "fc_harness.run", "--out", str(out), "--hours", "0.5", *extra]
+    cmd = [sys.executable, "-m", "fc_harness.run", "--out", str(out), "--hours", "0.5",
+           *(f"--esc={k}={v}" for k, v in LAW.items()), *extra]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=300)
 
 
@@ -114,7 +120,7 @@ def test_in_process_mode_matches_the_graph(esc_run):
     from fc_harness.inprocess import RunSpec, run
 
     graph = json.loads((esc_run / "summary.json").read_text())
-    fast = run(RunSpec(hours=0.5, seed=3))
+    fast = run(RunSpec(hours=0.5, seed=3, esc=LAW))
     assert fast["windows"] == graph["windows"]
     assert [u["parameters"] for u in fast["esc_updates"]] == [u["parameters"] for u in graph["esc_updates"]]
 
@@ -168,7 +174,7 @@ def test_another_tuner_in_the_graph_matches_the_in_process_mode(tmp_path):
     proc = _run(out, "--seed", "3", "--esc", "method=spsa", "--floor-view-s", "0")
     assert proc.returncode == 0, proc.stderr
     graph = json.loads((out / "summary.json").read_text())
-    fast = run(RunSpec(hours=0.5, seed=3, method="spsa"))
+    fast = run(RunSpec(hours=0.5, seed=3, method="spsa", esc=LAW))
     assert fast["windows"] == graph["windows"]
     assert [u["parameters"] for u in fast["esc_updates"]] == [u["parameters"] for u in graph["esc_updates"]]
     assert len({u["parameters"]["rho"]["applied_raw"] for u in graph["esc_updates"]}) > 1, "spsa moves rho"
