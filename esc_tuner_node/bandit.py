@@ -23,7 +23,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from esc_tuner_node.esc import EscSettings, TunedParameter, _number
+from esc_tuner_node.checks import json_number
+from esc_tuner_node.esc import EscSettings, TunedParameter
 from esc_tuner_node.tuners import DEFAULT_SETTINGS, StepTuner, count
 
 GRID_POINTS = 5
@@ -97,7 +98,8 @@ class BanditTuner(StepTuner):
         for i, pull in enumerate(state["pulls"]):
             if not isinstance(pull, list) or len(pull) != 2:
                 raise ValueError(f"state.pulls[{i}] must be [arm, reward], got {pull!r}")
-            pulls.append((self._arm_index(pull[0], f"state.pulls[{i}][0]"), _number(pull[1], f"state.pulls[{i}][1]")))
+            arm = self._arm_index(pull[0], f"state.pulls[{i}][0]")
+            pulls.append((arm, json_number(pull[1], f"state.pulls[{i}][1]")))
         self._pulls, self._arm = pulls, self._arm_index(state["arm"], "state.arm")
 
     def _arm_index(self, raw: object, where: str) -> int:

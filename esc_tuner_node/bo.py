@@ -21,7 +21,8 @@ from collections.abc import Sequence
 import numpy as np
 import optuna
 
-from esc_tuner_node.esc import EscSettings, TunedParameter, _number, _object
+from esc_tuner_node.checks import json_number, json_object
+from esc_tuner_node.esc import EscSettings, TunedParameter
 from esc_tuner_node.tuners import DEFAULT_SETTINGS, StepTuner, count, vector
 
 WINDOW = 24
@@ -86,8 +87,8 @@ class BoTuner(StepTuner):
             raise ValueError(f"state.observed must be a list of at most {self.window}, got {state['observed']!r}")
         observed = []
         for i, o in enumerate(state["observed"]):
-            o = _object(o, f"state.observed[{i}]", {"x", "y"})
+            o = json_object(o, f"state.observed[{i}]", {"x", "y"})
             observed.append((vector(o["x"], f"state.observed[{i}].x", n, 0.0, 1.0),
-                             _number(o["y"], f"state.observed[{i}].y")))
+                             json_number(o["y"], f"state.observed[{i}].y")))
         self._observed, self._pending = observed, vector(state["pending"], "state.pending", n, 0.0, 1.0)
         self._asks = count(state["asks"], "state.asks")

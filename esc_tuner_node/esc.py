@@ -66,8 +66,10 @@ from __future__ import annotations
 
 import math
 import statistics
-from collections.abc import Callable, Collection, Sequence
-from dataclasses import MISSING, asdict, dataclass, fields
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+
+from esc_tuner_node.checks import clip01, dataclass_fields, finite, json_number, json_object
 
 PAPER_OMEGA_RAD_S = 0.002
 """Dither frequency of the paper's single-parameter runs (period ~52 min)."""
@@ -82,17 +84,6 @@ RHO_RANGE = (0.5, 5.0)
 either side; the simulator rounds rho * nominal_queue itself."""
 
 _TIME_EPS_S = 1e-3
-
-
-def _finite(value: float, what: str) -> float:
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{what} must be finite, got {value}")
-    return value
-
-
-def _clip01(x: float) -> float:
-    return min(1.0, max(0.0, x))
 
 
 @dataclass(frozen=True)
@@ -115,13 +106,13 @@ class TunedParameter:
 
     def __post_init__(self) -> None:
         label = f"parameter {self.node}/{self.name}"
-        lower = _finite(self.lower, f"{label}: lower")
-        upper = _finite(self.upper, f"{label}: upper")
+        lower = finite(self.lower, f"{label}: lower")
+        upper = finite(self.upper, f"{label}: upper")
         if not lower < upper:
             raise ValueError(f"{label}: need lower < upper, got [{lower}, {upper}]")
-        if not lower <= _finite(self.initial, f"{label}: initial") <= upper:
+        if not lower <= finite(self.initial, f"{label}: initial") <= upper:
             raise ValueError(f"{label}: initial {self.initial} outside [{lower}, {upper}]")
-        if not _finite(self.omega, f"{label}: omega") > 0:
+        if not finite(self.omega, f"{label}: omega") > 0:
             raise ValueError(f"{label}: omega must be > 0 rad/s, got {self.omega}")
         if self.integer and math.ceil(lower) > math.floor(upper):
             raise ValueError(f"{label}: integer parameter with no integer in [{lower}, {upper}]")
@@ -132,7 +123,7 @@ class TunedParameter:
 
     def to_raw(self, normalised: float) -> float:
         """Normalised value (clipped to [0, 1]) to raw units, rounded if integer."""
-        raw = self.lower + _clip01(normalised) * (self.upper - self.lower)
+        raw = self.lower + clip01(normalised) * (self.upper - self.lower)
         if not self.integer:
             return raw
         return float(min(math.floor(self.upper), max(math.ceil(self.lower), math.floor(raw + 0.5))))
@@ -173,16 +164,16 @@ class EscSettings:
     def __post_init__(self) -> None:
         for name in ("dt_s", "tau_h_s", "tau_l_s", "gain", "amplitude",
                      "dither_gradient_ref", "dither_tau_s"):
-            if not _finite(getattr(self, name), f"settings.{name}") > 0:
+            if not finite(getattr(self, name), f"settings.{name}") > 0:
                 raise ValueError(f"settings.{name} must be > 0, got {getattr(self, name)}")
         for name in ("phase_delay_s", "warmup_s"):
-            if not _finite(getattr(self, name), f"settings.{name}") >= 0:
+            if not finite(getattr(self, name), f"settings.{name}") >= 0:
                 raise ValueError(f"settings.{name} must be >= 0, got {getattr(self, name)}")
         if self.amplitude > 0.5:
             raise ValueError(f"settings.amplitude is a fraction of the range, <= 0.5, got {self.amplitude}")
-        if not 0 < _finite(self.dither_min_fraction, "settings.dither_min_fraction") <= 1:
+        if not 0 < finite(self.dither_min_fraction, "settings.dither_min_fraction") <= 1:
             raise ValueError(f"settings.dither_min_fraction must be in (0, 1], got {self.dither_min_fraction}")
-        if self.nominal_throughput is not None and not _finite(
+        if self.nominal_throughput is not None and not finite(
                 self.nominal_throughput, "settings.nominal_throughput") > 0:
             raise ValueError(f"settings.nominal_throughput must be > 0, got {self.nominal_throughput}")
         if isinstance(self.nominal_windows, bool) or not isinstance(self.nominal_windows, int) \
@@ -232,7 +223,7 @@ class TunerBase:
             raise ValueError(f"duplicate parameters in {keys}")
         self.params = params
         self.settings = settings
-        self._t_start_s = _finite(t_start_s, "t_start_s")
+        self._t_start_s = finite(t_start_s, "t_start_s")
         self._t_k = self._t_start_s
         self._y_nom = settings.nominal_throughput
         self._y_samples: list[float] = []  # measurements towards y_nom's median
@@ -268,7 +259,7 @@ class TunerBase:
         state is unchanged then; the caller may :meth:`hold` the interval instead.
         """
         t_s = self._checked_time(t_s)
-        y = _finite(throughput, "throughput")
+        y = finite(throughput, "throughput")
         if y < 0:
             raise ValueError(f"throughput must be >= 0, got {y}")
         y_nom, samples = self._y_nom, self._y_samples
@@ -299,7 +290,7 @@ class TunerBase:
         raise NotImplementedError
 
     def _checked_time(self, t_s: float) -> float:
-        t_s = _finite(t_s, "update time t_s")
+        t_s = finite(t_s, "update time t_s")
         if not t_s > self._t_k:
             raise ValueError(f"update time t_s={t_s} must be after the interval start t_k={self._t_k}")
         return t_s
@@ -311,13 +302,13 @@ class TunerBase:
     def _load_nominal(self, st: dict) -> None:
         """Check and take :meth:`_nominal_state`'s fields of ``st`` (``y_samples``
         may be missing: a state written before the median); ValueError naming the field."""
-        y_nom = None if st["y_nom"] is None else _number(st["y_nom"], "state.y_nom")
+        y_nom = None if st["y_nom"] is None else json_number(st["y_nom"], "state.y_nom")
         if y_nom is not None and not y_nom > 0:
             raise ValueError(f"state.y_nom (the nominal throughput) must be > 0, got {y_nom}")
         raw = st.get("y_samples", [])
         if not isinstance(raw, list):
             raise ValueError(f"state.y_samples must be a list of numbers, got {raw!r}")
-        samples = [_number(v, f"state.y_samples[{i}]") for i, v in enumerate(raw)]
+        samples = [json_number(v, f"state.y_samples[{i}]") for i, v in enumerate(raw)]
         if any(v <= 0 for v in samples):
             raise ValueError(f"state.y_samples must be > 0 (positive measurements), got {samples}")
         if samples and (y_nom is not None or len(samples) >= self.settings.nominal_windows):
@@ -358,7 +349,7 @@ class ExtremumSeeker(TunerBase):
         for i, p in enumerate(self.params):
             amplitude = 0.0 if self.in_warmup() else self.settings.amplitude * self._envelope[i]
             dither = amplitude * math.sin(p.omega * self._t_k)
-            applied = _clip01(self._theta_hat[i] + dither)
+            applied = clip01(self._theta_hat[i] + dither)
             out.append(ParameterState(
                 name=p.name, node=p.node, lower=p.lower, upper=p.upper, omega=p.omega,
                 theta_hat=self._theta_hat[i], dither=dither, amplitude=amplitude,
@@ -388,7 +379,7 @@ class ExtremumSeeker(TunerBase):
                              f"high-passed {y_hp:g}, low-passed {xi_lp})")
         self._y_hp, self._y_prev = y_hp, y_n
         self._xi, self._xi_lp, self._envelope = xi, xi_lp, envelope
-        self._theta_hat = [_clip01(step) for step in steps]
+        self._theta_hat = [clip01(step) for step in steps]
 
     def _high_pass(self, y_n: float, y_prev: float, h: float) -> float:
         """Backward-Euler high-pass of the normalised throughput."""
@@ -433,23 +424,23 @@ class ExtremumSeeker(TunerBase):
 
     @classmethod
     def _restored(cls, d: object, names: Sequence[str] | None) -> ExtremumSeeker:
-        d = _object(d, "", {"version", "params", "settings", "state"})
+        d = json_object(d, "", {"version", "params", "settings", "state"})
         if d["version"] != 1:
             raise ValueError(f"version: unsupported ESC state version {d['version']!r}")
         if not isinstance(d["params"], list):
             raise ValueError(f"params must be a list, got {d['params']!r}")
         params = []
         for i, raw in enumerate(d["params"]):
-            kwargs = _dataclass_fields(TunedParameter, raw, f"params[{i}]")
+            kwargs = dataclass_fields(TunedParameter, raw, f"params[{i}]")
             try:
                 params.append(TunedParameter(**kwargs))
             except ValueError as err:
                 raise ValueError(f"params[{i}]: {err}") from None
         if names is not None and [p.name for p in params] != list(names):
             raise ValueError(f"params: the state tunes {[p.name for p in params]}, not {list(names)}")
-        settings = EscSettings(**_dataclass_fields(EscSettings, d["settings"], "settings"))
-        st = _object(d["state"], "state", _STATE_KEYS, {"y_samples"})
-        t_start_s, t_k_s = _number(st["t_start_s"], "state.t_start_s"), _number(st["t_k_s"], "state.t_k_s")
+        settings = EscSettings(**dataclass_fields(EscSettings, d["settings"], "settings"))
+        st = json_object(d["state"], "state", _STATE_KEYS, {"y_samples"})
+        t_start_s, t_k_s = json_number(st["t_start_s"], "state.t_start_s"), json_number(st["t_k_s"], "state.t_k_s")
         if t_k_s < t_start_s:
             raise ValueError(f"state.t_k_s {t_k_s} is before state.t_start_s {t_start_s}")
         n = len(params)
@@ -457,15 +448,15 @@ class ExtremumSeeker(TunerBase):
         for key in ("theta_hat", "xi", "xi_lp", "envelope"):
             if not isinstance(st[key], list) or len(st[key]) != n:
                 raise ValueError(f"state.{key} must be a list of {n} numbers, one per parameter, got {st[key]!r}")
-            vectors[key] = [_number(v, f"state.{key}[{i}]") for i, v in enumerate(st[key])]
+            vectors[key] = [json_number(v, f"state.{key}[{i}]") for i, v in enumerate(st[key])]
         for i, v in enumerate(vectors["theta_hat"]):
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"state.theta_hat[{i}] must be in [0, 1] (normalised), got {v}")
         for i, v in enumerate(vectors["envelope"]):
             if not 0.0 < v <= 1.0:
                 raise ValueError(f"state.envelope[{i}] must be in (0, 1], got {v}")
-        y_hp = _number(st["y_hp"], "state.y_hp")
-        y_prev = None if st["y_prev"] is None else _number(st["y_prev"], "state.y_prev")
+        y_hp = json_number(st["y_hp"], "state.y_hp")
+        y_prev = None if st["y_prev"] is None else json_number(st["y_prev"], "state.y_prev")
         seeker = cls(params, settings, t_start_s)
         seeker._load_nominal(st)
         if y_prev is not None and (y_prev < 0 or seeker._y_nom is None):
@@ -479,43 +470,6 @@ class ExtremumSeeker(TunerBase):
 
 
 _STATE_KEYS = {"t_start_s", "t_k_s", "theta_hat", "xi", "xi_lp", "envelope", "y_hp", "y_prev", "y_nom", "y_samples"}
-
-
-def _object(raw: object, where: str, keys: Collection[str], optional: Collection[str] = ()) -> dict:
-    """``raw`` as a JSON object with exactly ``keys`` (those in ``optional`` may be missing)."""
-    if not isinstance(raw, dict):
-        raise ValueError(f"{where or 'the state'} must be an object, got {raw!r}")
-    prefix = f"{where}." if where else ""
-    unknown = sorted(map(str, set(raw) - set(keys)))
-    if unknown:
-        raise ValueError(f"{prefix}{unknown[0]}: unknown field")
-    missing = sorted(set(keys) - set(optional) - set(raw))
-    if missing:
-        raise ValueError(f"{prefix}{missing[0]}: missing")
-    return raw
-
-
-def _number(raw: object, where: str) -> float:
-    """A finite JSON number (not a bool) as a float."""
-    if isinstance(raw, bool) or not isinstance(raw, (int, float)):
-        raise ValueError(f"{where} must be a number, got {raw!r}")
-    return _finite(raw, where)
-
-
-def _dataclass_fields(cls: type, raw: object, where: str) -> dict:
-    """``raw`` checked against the fields of dataclass ``cls`` (annotated str,
-    bool, int, float or float | None): the keyword arguments to build it with."""
-    fs = {f.name: f for f in fields(cls)}
-    kwargs = _object(raw, where, fs, {name for name, f in fs.items() if f.default is not MISSING})
-    for key, value in kwargs.items():
-        kind, label = str(fs[key].type), f"{where}.{key}"
-        if kind in ("float", "float | None"):
-            if not (value is None and kind == "float | None"):
-                _number(value, label)
-        elif not isinstance(value, {"str": str, "bool": bool, "int": int}[kind]) or (
-                kind == "int" and isinstance(value, bool)):
-            raise ValueError(f"{label} must be a {kind}, got {value!r}")
-    return kwargs
 
 
 Plant = Callable[[float, list[float]], float]

@@ -25,7 +25,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from esc_tuner_node.esc import EscSettings, TunedParameter, _number
+from esc_tuner_node.checks import json_number
+from esc_tuner_node.esc import EscSettings, TunedParameter
 from esc_tuner_node.tuners import DEFAULT_SETTINGS, StepTuner, count, vector
 
 ALPHA = 0.602
@@ -102,5 +103,5 @@ class SpsaTuner(StepTuner):
         theta = vector(state["theta"], "state.theta", n, 0.0, 1.0)
         g = vector(state["g"], "state.g", n)
         k = count(state["k"], "state.k")
-        y_plus = None if state["y_plus"] is None else _number(state["y_plus"], "state.y_plus")
+        y_plus = None if state["y_plus"] is None else json_number(state["y_plus"], "state.y_plus")
         self._theta, self._g, self._k, self._y_plus = theta, g, k, y_plus

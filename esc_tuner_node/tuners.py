@@ -31,18 +31,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, replace
 from typing import Any, ClassVar, Protocol
 
-from esc_tuner_node.esc import (
-    EscSettings,
-    ExtremumSeeker,
-    ParameterState,
-    TunedParameter,
-    TunerBase,
-    _clip01,
-    _dataclass_fields,
-    _finite,
-    _number,
-    _object,
-)
+from esc_tuner_node.checks import clip01, dataclass_fields, finite, json_number, json_object
+from esc_tuner_node.esc import EscSettings, ExtremumSeeker, ParameterState, TunedParameter, TunerBase
 
 DEFAULT_SETTINGS = EscSettings()
 """The paper's settings (the law's defaults), shared by every tuner."""
@@ -106,7 +96,7 @@ class StepTuner(TunerBase, ABC):
 
     def states(self) -> list[ParameterState]:
         warm = self.in_warmup()
-        point = self._theta0 if warm else [_clip01(x) for x in self._point()]
+        point = self._theta0 if warm else [clip01(x) for x in self._point()]
         estimate = self._theta0 if warm else self._estimate()
         gradient = [0.0] * len(self.params) if warm else self._gradient()
         return [ParameterState(
@@ -132,7 +122,7 @@ class StepTuner(TunerBase, ABC):
         return 0.0
 
     def _learn(self, dt_s: float, y_n: float) -> None:
-        self._observe(_finite(y_n, "normalised throughput"))
+        self._observe(finite(y_n, "normalised throughput"))
 
     @abstractmethod
     def _observe(self, y_n: float) -> None:
@@ -167,17 +157,17 @@ class StepTuner(TunerBase, ABC):
 
     @classmethod
     def _restored(cls, d: object, names: Sequence[str] | None) -> StepTuner:
-        d = _object(d, "", {"version", "method", "seed", "params", "settings", "state"})
+        d = json_object(d, "", {"version", "method", "seed", "params", "settings", "state"})
         if d["version"] != 1:
             raise ValueError(f"version: unsupported state version {d['version']!r}")
         if d["method"] != cls.method:
             raise ValueError(f"method: the state is for {d['method']!r}, not {cls.method!r}")
         params = _parameters(d["params"], names)
-        settings = EscSettings(**_dataclass_fields(EscSettings, d["settings"], "settings"))
+        settings = EscSettings(**dataclass_fields(EscSettings, d["settings"], "settings"))
         tuner = cls(params, settings, 0.0, d["seed"])
-        st = _object(d["state"], "state", {"t_start_s", "t_k_s", *tuner._nominal_state(), *tuner._state()},
+        st = json_object(d["state"], "state", {"t_start_s", "t_k_s", *tuner._nominal_state(), *tuner._state()},
                      {"y_samples"})
-        t_start_s, t_k_s = _number(st["t_start_s"], "state.t_start_s"), _number(st["t_k_s"], "state.t_k_s")
+        t_start_s, t_k_s = json_number(st["t_start_s"], "state.t_start_s"), json_number(st["t_k_s"], "state.t_k_s")
         if t_k_s < t_start_s:
             raise ValueError(f"state.t_k_s {t_k_s} is before state.t_start_s {t_start_s}")
         tuner._load_nominal(st)
@@ -193,7 +183,7 @@ def _parameters(raw: object, names: Sequence[str] | None) -> list[TunedParameter
     params = []
     for i, item in enumerate(raw):
         try:
-            params.append(TunedParameter(**_dataclass_fields(TunedParameter, item, f"params[{i}]")))
+            params.append(TunedParameter(**dataclass_fields(TunedParameter, item, f"params[{i}]")))
         except ValueError as err:
             raise ValueError(f"params[{i}]: {err}") from None
     if names is not None and [p.name for p in params] != list(names):
@@ -205,7 +195,7 @@ def vector(raw: object, where: str, n: int, lower: float = -math.inf, upper: flo
     """A state field that is a list of ``n`` finite numbers in [lower, upper]."""
     if not isinstance(raw, list) or len(raw) != n:
         raise ValueError(f"{where} must be a list of {n} numbers, got {raw!r}")
-    out = [_number(v, f"{where}[{i}]") for i, v in enumerate(raw)]
+    out = [json_number(v, f"{where}[{i}]") for i, v in enumerate(raw)]
     for i, v in enumerate(out):
         if not lower <= v <= upper:
             raise ValueError(f"{where}[{i}] must be in [{lower:g}, {upper:g}], got {v}")
