@@ -7,6 +7,7 @@ import json
 import os
 import re
 import sys
+from pathlib import Path
 
 import pytest
 import yaml
@@ -140,7 +141,8 @@ def test_sweeps_run_on_ray_and_resume(tmp_path, tiny, counted, capsys):
     argv = ["--map", tiny, "--robots", "5", "--rho", "1", "--gamma", "2", "--hours", "0.5", "--seeds", "2",
             "--warmup-min", "1", "--jobs", "2", "--out", str(tmp_path)]
     sweeps.main(argv)
-    rows = json.loads(open(f"{tiny}_5_point.json").read())["runs"]  # sweeps name it after --map
+    # a map given by path: the results are in --out, named after the map's file
+    rows = json.loads((tmp_path / f"{Path(tiny).stem}_5_point.json").read_text())["runs"]
     assert rows == [sweeps.run_one(tiny, 5, 1.0, 2.0, s, 0.5, 1.0, {}) for s in (1, 2)]
     sweeps.main(argv)
     assert counted["submitted"] == 2 and "2 runs, 2 already done, 0 to run" in capsys.readouterr().out
