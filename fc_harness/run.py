@@ -435,7 +435,9 @@ def run_graph(graph: Graph, total_s: float, timeout_s: float) -> float:
                 raise TimeoutError(f"the run took longer than {timeout_s:g} s wall time")
         progress.show(time.monotonic() - t0, force=True)
     finally:
-        with _signals_held():
+        # A stop signal during the stop is raised after it, unless an error is on its way
+        # out already (a node that died, a timeout): that one is what the user must see.
+        with _signals_held(reraise=sys.exc_info()[0] is None):
             codes = graph.stop()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
