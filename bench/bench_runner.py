@@ -5,7 +5,7 @@
 The same runs (default: RQ3's 150 MAP1 runs, exactly as ``experiments rq3``
 builds them; ``--hours`` shortens each, ``--subset N`` keeps the first N) go
 through a process pool of ``--jobs`` workers (the old path, kept here only
-as the baseline) and through :func:`fc_harness.experiments.run_all` on a
+as the baseline) and through :func:`fc_harness.study.run_all` on a
 local Ray with ``--jobs`` CPUs, each into a scratch directory. Prints runs,
 hours, jobs, pool_wall_s, ray_startup_s (``ray.init``), ray_wall_s (the
 runs, start-up excluded), ratio (ray_wall_s / pool_wall_s) and identical:
@@ -26,7 +26,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from unittest import mock
 
-from fc_harness import experiments, runner
+from fc_harness import experiments, runner, study
 from fc_harness.inprocess import RunSpec, run
 from fc_harness.summary import write_summary
 
@@ -82,7 +82,7 @@ def main(argv=None) -> None:
         startup_s = time.monotonic() - t0
         t0 = time.monotonic()
         with contextlib.redirect_stdout(sys.stderr):
-            ray = experiments.run_all(specs, scratch / "ray", a.jobs)
+            ray = study.run_all(specs, scratch / "ray", a.jobs)
         ray_s = time.monotonic() - t0
     differing = [name for name in specs if deterministic(pool[name]) != deterministic(ray[name])]
     print(json.dumps({"runs": len(specs), "hours": a.hours, "jobs": a.jobs, "pool_wall_s": round(pool_s, 2),

@@ -19,7 +19,7 @@ scenario on one floor shares its sweep and its oracle runs (one set of run
 files), and the transfer and ``at_optimum`` scenarios start from MAP1/300's
 oracle values (clipped into the test map's ranges).
 
-All runs go through :func:`fc_harness.experiments.run_all` (Ray tasks, one
+All runs go through :func:`fc_harness.study.run_all` (Ray tasks, one
 JSON file per run, a rerun runs only what is not saved, failures reported
 without stopping the study) in two rounds: the sweeps, then the evaluation.
 """
@@ -37,7 +37,8 @@ import numpy as np
 
 from esc_tuner_node.throughput import TIME_EPS_S
 from esc_tuner_node.tuners import METHODS
-from fc_harness.experiments import (
+from fc_harness.inprocess import RunSpec
+from fc_harness.study import (
     applied_mean,
     gain_pct,
     gamma_at,
@@ -49,7 +50,6 @@ from fc_harness.experiments import (
     run_all,
     save_results,
 )
-from fc_harness.inprocess import RunSpec
 from fc_sim_node.simulation import rq4_events
 
 WARMUP_S = 600.0  # throughput is counted from here (the tuners' warm-up)

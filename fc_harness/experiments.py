@@ -37,128 +37,28 @@ import argparse
 import json
 import math
 import sys
-from dataclasses import asdict, replace
-from functools import cache, partial
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from esc_tuner_node.esc import EscSettings
-from esc_tuner_node.throughput import interval_throughput
-from fc_harness import runner
-from fc_harness.inprocess import RunSpec, parse_esc_overrides, parse_sim_overrides, run
+from fc_harness import comparison, runner
+from fc_harness.inprocess import RunSpec, parse_esc_overrides, parse_sim_overrides
+from fc_harness.study import (
+    applied_mean,
+    floor_of,
+    gain_pct,
+    gamma_at,
+    map_gamma_range,
+    md_table,
+    mean_ci,
+    pyplot,
+    rate,
+    run_all,
+    save_results,
+)
 from fc_harness.summary import write_summary
-from fc_sim_node.floor import Floor, FloorError, load_floor
-
-
-@cache
-def _floor(map_name: str) -> Floor:
-    return load_floor(map_name)
-
-
-def map_range(map_name: str, name: str) -> tuple[float, float]:
-    """The tuning range of parameter ``name`` on ``map_name`` (its ``tuning:`` section, else the global default)."""
-    return RunSpec(map=map_name).tuning_ranges(_floor(map_name))[name]
-
-
-def map_gamma_range(map_name: str) -> tuple[float, float]:
-    """The gamma tuning range of ``map_name``."""
-    return map_range(map_name, "gamma")
-
-
-def gamma_at(map_name: str, normalised: float) -> float:
-    """The raw dig cost at ``normalised`` in [0, 1] of the map's gamma range."""
-    lo, hi = map_gamma_range(map_name)
-    return lo + normalised * (hi - lo)
-
-
-def _saved_matches(saved: dict | None, spec: RunSpec) -> bool:
-    """A saved run is this spec's: every RunSpec field equal (initial gamma
-    resolved; a field the saved run predates counts as its default, what
-    such a run did), the same tuning ranges, and for a tuned run the same
-    law settings with their defaults resolved (a run saved before the
-    defaults changed, or without them, is run again)."""
-    if saved is None:
-        return False
-    settings = json.loads(json.dumps(asdict(EscSettings(**spec.esc))))
-    if spec.policy != "fixed" and saved.get("config", {}).get("esc_settings") != settings:
-        return False
-    config, floor = saved.get("config", {}), _floor(spec.map)
-    want = spec.resolved(floor)
-    fields = json.loads(json.dumps(asdict(want), default=str))
-    defaults = json.loads(json.dumps(asdict(RunSpec()), default=str))
-    fields.pop("ranges")  # the saved config holds the ranges in use, compared below
-    ranges = {n: list(r) for n, r in want.tuning_ranges(floor).items() if n in spec.tuned}
-    return all(config.get(k, defaults[k]) == v for k, v in fields.items()) and config.get("ranges") == ranges
-
-
-def _describe(summary: dict) -> str:
-    rate = summary["totals"]["rate_per_hour_after_warmup"]
-    return "no throughput after warm-up" if rate is None else f"{rate:.1f}/h after warm-up"
-
-
-def run_all(specs: dict[str, RunSpec], out: Path, jobs: int) -> dict[str, dict]:
-    """Run every spec not yet saved as ``out/runs/<name>.json`` on Ray, ``jobs`` at a time
-    (:mod:`fc_harness.runner`: resume, progress, failures, Ctrl-C); return all summaries.
-    Exits non-zero, making no table, when a run fails."""
-    runs_dir = out / "runs"
-    runs_dir.mkdir(parents=True, exist_ok=True)
-    return runner.run_jobs([runner.Job(name, spec.seed, run, (spec,), runs_dir / f"{name}.json",
-                                       partial(_saved_matches, spec=spec)) for name, spec in specs.items()],
-                           jobs, _describe)
-
-
-# --- measures -------------------------------------------------------------
-def rate(summary: dict, t_from_s: float = 0.0, t_to_s: float = math.inf) -> float:
-    return interval_throughput(summary["windows"], t_from_s, t_to_s).rate_per_hour
-
-
-def applied_mean(summary: dict, name: str, t_from_s: float = 0.0, t_to_s: float = math.inf) -> float:
-    vals = [u["parameters"][name]["applied_raw"] for u in summary["esc_updates"] if t_from_s <= u["t"] <= t_to_s]
-    return float(np.mean(vals)) if vals else math.nan
-
-
-def gain_pct(esc: float, fixed: float) -> float:
-    return 100.0 * (esc / fixed - 1.0)
-
-
-def mean_ci(values: list[float]) -> tuple[float, float, float]:
-    """Mean and 95% t-interval."""
-    from scipy import stats
-
-    a = np.asarray(values, dtype=float)
-    if len(a) < 2:
-        return float(a.mean()), math.nan, math.nan
-    half = stats.t.ppf(0.975, len(a) - 1) * a.std(ddof=1) / math.sqrt(len(a))
-    return float(a.mean()), float(a.mean() - half), float(a.mean() + half)
-
-
-def md_table(header: list[str], rows: list[list]) -> str:
-    def fmt(v):
-        if isinstance(v, float):
-            return f"{v:.2f}" if math.isfinite(v) else "-"
-        return str(v)
-
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
-    return "\n".join(lines) + "\n"
-
-
-def pyplot():
-    """matplotlib.pyplot on the Agg backend (files, no display)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def save_results(out: Path, results: dict, table: str, title: str) -> None:
-    """``results.json`` and ``results.md`` (``title`` and ``table``) in ``out``; the table is printed too."""
-    (out / "results.json").write_text(json.dumps(results, indent=1, default=str) + "\n")
-    (out / "results.md").write_text(f"# {title}\n\n{table}")
-    print(table)
+from fc_sim_node.floor import FloorError
 
 
 # --- experiments -------------------------------------------------------------
@@ -442,7 +342,6 @@ def exp_rq4(a: argparse.Namespace, out: Path) -> None:
 
 
 def main(argv=None) -> int:
-    from fc_harness import comparison  # it imports this module's helpers
 
     ap = argparse.ArgumentParser(prog="fc-experiments", description=__doc__.split("\n\n")[0])
     ap.add_argument("experiment", choices=("rq1", "rq2", "rq3", "gamma", "transfer", "rq4", "optimum", "tuners"))
@@ -467,7 +366,7 @@ def main(argv=None) -> int:
         ap.error("--hours must be > 0 and --seeds >= 1")
     runner.use_arguments(ap, a)
     try:
-        a.sim = parse_sim_overrides(a.sim, _floor(a.map or "MAP1"))
+        a.sim = parse_sim_overrides(a.sim, floor_of(a.map or "MAP1"))
         a.esc = parse_esc_overrides(a.esc)
     except (FloorError, ValueError) as err:
         ap.error(str(err))

@@ -1,6 +1,6 @@
 """Run a study's runs as Ray tasks: bounded concurrency, saved as they end, resumable.
 
-The one way the experiments (:func:`fc_harness.experiments.run_all`) and the
+The one way the experiments (:func:`fc_harness.study.run_all`) and the
 sweeps run their runs. Each :class:`Job` is one Ray task
 (``num_cpus=1``, no retries) calling ``job.fn(*job.args)`` on a worker; the
 driver keeps at most ``jobs`` tasks in flight, submitting the next as one

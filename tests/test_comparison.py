@@ -9,7 +9,7 @@ import pytest
 
 from esc_tuner_node.throughput import interval_throughput
 from fc_harness import comparison as cmp
-from fc_harness import experiments
+from fc_harness import experiments, study
 
 W = 60.0  # window length of the synthetic runs (s)
 
@@ -155,7 +155,7 @@ def test_a_tiny_study_writes_its_table_and_plots_and_a_rerun_runs_nothing(tmp_pa
     res = json.loads((tmp_path / "results.json").read_text())
     oracle = res["oracles"]["MAP1_r300"]
     assert (oracle["gamma"], oracle["rho"]) in cmp.grid("MAP1", 2)
-    sweep = {tuple(p): experiments.rate(runs[cmp._sweep_name(cmp.REFERENCE_FLOOR, p, 1001)], 600.0)
+    sweep = {tuple(p): study.rate(runs[cmp._sweep_name(cmp.REFERENCE_FLOOR, p, 1001)], 600.0)
              for p in cmp.grid("MAP1", 2)}
     assert (oracle["gamma"], oracle["rho"]) == max(sweep, key=sweep.get)
     held = runs["oracle_MAP1_r300_s2"]["esc_updates"][-1]["parameters"]
@@ -164,7 +164,7 @@ def test_a_tiny_study_writes_its_table_and_plots_and_a_rerun_runs_nothing(tmp_pa
     tuners = res["scenarios"][0]["tuners"]
     assert list(tuners) == ["esc", "fixed", "oracle"]
     assert tuners["fixed"]["gain_after_warmup_pct"] == [0.0, 0.0, 0.0]
-    assert tuners["esc"]["after_warmup"] == [experiments.rate(runs[f"rq3_rho2_esc_s{s}"], 600.0) for s in (1, 2)]
+    assert tuners["esc"]["after_warmup"] == [study.rate(runs[f"rq3_rho2_esc_s{s}"], 600.0) for s in (1, 2)]
     table = (tmp_path / "results.md").read_text()
     assert all(f"| rq3_rho2 | {m} |" in table for m in ("esc", "fixed", "oracle"))
 

@@ -13,7 +13,7 @@ import pytest
 import yaml
 from test_floor import GOOD
 
-from fc_harness import experiments, runner, sweeps
+from fc_harness import runner, study, sweeps
 from fc_harness.inprocess import RunSpec, run
 
 ray = pytest.importorskip("ray")
@@ -73,7 +73,7 @@ def counted(monkeypatch):
 
 def test_results_equal_the_direct_in_process_runs_and_are_saved(tmp_path, tiny):
     todo = specs(tiny, n=2)
-    results = experiments.run_all(todo, tmp_path, 2)
+    results = study.run_all(todo, tmp_path, 2)
     assert list(results) == list(todo)
     for name, spec in todo.items():
         assert without_wall(results[name]) == without_wall(run(spec))
@@ -83,28 +83,28 @@ def test_results_equal_the_direct_in_process_runs_and_are_saved(tmp_path, tiny):
 def test_a_rerun_submits_only_the_runs_not_saved(tmp_path, tiny, counted, capsys):
     todo = specs(tiny, n=3)
     first = dict(list(todo.items())[:2])
-    experiments.run_all(first, tmp_path, 2)
+    study.run_all(first, tmp_path, 2)
     assert counted["submitted"] == 2
-    experiments.run_all(todo, tmp_path, 2)
+    study.run_all(todo, tmp_path, 2)
     assert counted["submitted"] == 3
     assert "3 runs, 2 already done, 1 to run" in capsys.readouterr().out
     # a saved run of other settings is not this run's: run again
     changed = {name: dataclasses.replace(spec, rho0=1.5) if name == "tiny_s3" else spec
                for name, spec in todo.items()}
-    experiments.run_all(changed, tmp_path, 2)
+    study.run_all(changed, tmp_path, 2)
     assert counted["submitted"] == 4
 
 
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_no_more_than_jobs_runs_are_in_flight(tmp_path, tiny, counted, capsys, jobs):
-    experiments.run_all(specs(tiny, n=3), tmp_path, jobs)
+    study.run_all(specs(tiny, n=3), tmp_path, jobs)
     assert counted["max_in_flight"] == jobs  # the cluster has 2 CPUs: jobs=1 is the runner's bound
     running = [int(m) for m in re.findall(r"running (\d+)", capsys.readouterr().out)]
     assert len(running) == 3 and max(running) <= jobs - 1
 
 
 def test_progress_lines_say_done_running_failed_and_eta(tmp_path, tiny, capsys):
-    experiments.run_all(specs(tiny, n=3), tmp_path, 2)
+    study.run_all(specs(tiny, n=3), tmp_path, 2)
     out = capsys.readouterr().out.splitlines()
     assert out[0] == "3 runs, 0 already done, 3 to run (2 at a time)"
     progress = [line for line in out if line.startswith("[")]
@@ -119,7 +119,7 @@ def test_a_failing_run_is_reported_by_name_and_the_others_finish(tmp_path, tiny,
     todo = specs(tiny, n=2)
     todo["bad_s7"] = RunSpec(map=tiny, robots=5, hours=0.5, seed=7, tuned=("rho",), sim={"window_s": -1.0})
     with pytest.raises(SystemExit) as exit_:
-        experiments.run_all(todo, tmp_path, 2)
+        study.run_all(todo, tmp_path, 2)
     assert "1 runs failed: bad_s7; the tables need every run, none written" in str(exit_.value.code)
     out, err = capsys.readouterr()
     assert "FAILED bad_s7 (seed 7): RayTaskError" in err and "SimConfig.window_s must be finite and > 0" in err

@@ -9,7 +9,7 @@ import yaml
 from test_floor import GOOD
 
 from esc_tuner_node.esc import EscSettings
-from fc_harness import experiments, sweeps
+from fc_harness import experiments, study, sweeps
 from fc_harness.inprocess import SIM_SET_BY_HARNESS, RunSpec, parse_sim_overrides, run, sim_config
 from fc_sim_node.config import SimConfig
 from fc_sim_node.floor import load_floor
@@ -154,23 +154,23 @@ def test_a_saved_run_is_reused_only_for_the_same_settings(tmp_path):
     config = {**json.loads(json.dumps(dataclasses.asdict(spec.resolved()))), "wall_s": 1.0, "mode": "in-process",
               "ranges": {n: list(r) for n, r in spec.tuning_ranges().items()},
               "esc_settings": json.loads(json.dumps(dataclasses.asdict(EscSettings())))}
-    assert experiments._saved_matches({"config": config}, spec)
+    assert study.saved_matches({"config": config}, spec)
     # a tuned run saved under other law defaults (the first-window nominal), or before they were saved
     first_window = {**config, "esc_settings": {**config["esc_settings"], "nominal_windows": 1}}
-    assert not experiments._saved_matches({"config": first_window}, spec)
+    assert not study.saved_matches({"config": first_window}, spec)
     asked = {**first_window, "esc": {"nominal_windows": 1}}  # the same run, asked for by name
-    assert experiments._saved_matches({"config": asked}, dataclasses.replace(spec, esc={"nominal_windows": 1}))
+    assert study.saved_matches({"config": asked}, dataclasses.replace(spec, esc={"nominal_windows": 1}))
     without = {k: v for k, v in config.items() if k != "esc_settings"}
-    assert not experiments._saved_matches({"config": without}, spec)
+    assert not study.saved_matches({"config": without}, spec)
     fixed = dataclasses.replace(spec, policy="fixed")  # the law's settings do not matter to it
-    assert experiments._saved_matches({"config": {**without, "policy": "fixed"}}, fixed)
-    assert not experiments._saved_matches({"config": {**config, "gamma0": config["gamma0"] + 1.0}}, spec)
-    assert not experiments._saved_matches({"config": config}, dataclasses.replace(spec, hours=0.2))
-    assert not experiments._saved_matches({"config": config}, dataclasses.replace(spec, robots=200))
+    assert study.saved_matches({"config": {**without, "policy": "fixed"}}, fixed)
+    assert not study.saved_matches({"config": {**config, "gamma0": config["gamma0"] + 1.0}}, spec)
+    assert not study.saved_matches({"config": config}, dataclasses.replace(spec, hours=0.2))
+    assert not study.saved_matches({"config": config}, dataclasses.replace(spec, robots=200))
     old = {"gamma": [0.0, 20.0], "rho": [0.5, 5.0]}  # a run saved before MAP1 had its own ranges
-    assert not experiments._saved_matches({"config": {**config, "ranges": old}}, spec)
-    assert not experiments._saved_matches({"config": config}, dataclasses.replace(spec, sim={"window_s": 30.0}))
-    assert not experiments._saved_matches(None, spec)
+    assert not study.saved_matches({"config": {**config, "ranges": old}}, spec)
+    assert not study.saved_matches({"config": config}, dataclasses.replace(spec, sim={"window_s": 30.0}))
+    assert not study.saved_matches(None, spec)
 
 
 def test_table_one_adapts_both_parameters_from_rho_3(tmp_path, captured):
