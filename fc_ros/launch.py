@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import faulthandler
 import re
 import sys
 from collections.abc import Callable
@@ -17,6 +18,9 @@ _SOURCE_LOCATION = re.compile(r", at \S+:\d+")
 """The C source locations rcl appends to its error messages."""
 WAKE_PERIOD_S = 0.25
 """Longest wait of ``spin_until_shutdown`` before it looks at the context again."""
+
+STOP_REPORT_S = 20.0
+"""Wall seconds a node's stop (destroy, shutdown) may take before its threads' stacks go to stderr."""
 
 
 class StartupError(Exception):
@@ -61,6 +65,10 @@ def run_node(name: str, make: Callable[[], Node], spin: Callable[[Node], None] =
         except (ParameterException, StartupError, ValueError) as err:
             print(f"{name}: {err}", file=sys.stderr)
             return 2
+        except RuntimeError:  # rclpy's RCLError: a signal shut the context down while the node was made
+            if rclpy.ok():
+                raise
+            return 0
         try:
             spin(node)
         except RuntimeError:  # rclpy's RCLError when a signal shuts the context mid-wait
@@ -69,7 +77,10 @@ def run_node(name: str, make: Callable[[], Node], spin: Callable[[Node], None] =
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        # Should the stop itself hang (seen once under heavy load), say where, on stderr.
+        faulthandler.dump_traceback_later(STOP_REPORT_S)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        faulthandler.cancel_dump_traceback_later()
     return 0

@@ -120,17 +120,18 @@ def test_a_stopped_node_is_stopped_with_sigint_not_killed(tmp_path, rclpy_contex
     from rclpy.node import Node
 
     from fc_harness.graph import NodeProcess, isolated_env
+    from msgs_schema.srv import PlanDigout
 
     watcher = Node("handshake_watcher", context=rclpy_context)
     planner = NodeProcess("planner_node", "planner_node.node")
     planner.start(isolated_env(int(os.environ["ROS_DOMAIN_ID"])), tmp_path)  # the watcher's domain
-    deadline = time.monotonic() + 30.0
-    while "planner_node" not in watcher.get_node_names():  # up, its signal handlers in place
-        assert time.monotonic() < deadline and planner.returncode() is None, planner.log_path.read_text()
-        time.sleep(0.05)
+    # serving (its service is the last thing it makes): a running node, not one being made
+    assert watcher.create_client(PlanDigout, "/plan_digout").wait_for_service(timeout_sec=30.0), \
+        planner.log_path.read_text()
     watcher.destroy_node()
     planner.proc.send_signal(signal.SIGSTOP)
     code = planner.stop(timeout_s=20.0)
     # Without the SIGCONT the SIGINT waits, pending, and the stop ends in a SIGKILL (-9) after 20 s.
     assert code == 0, f"exit {code} ({planner.log_path.read_text()})"
+
 
