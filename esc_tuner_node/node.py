@@ -155,7 +155,9 @@ class EscTunerNode(Node):
         self._t_k = self._tuner.t_s  # start of the interval being measured
         self._update_index = round(self._t_k / self._dt_s)
         self._intake = WindowIntake(self._t_k, self._dt_s, p["pick_capacity"], THROUGHPUT_QOS.depth)
-        self._run = RunFilter(p["run_id"])
+        self._run = RunFilter(p["run_id"], lambda other: self.get_logger().warning(
+            f"ignoring /throughput of run {other!r}: this run is {p['run_id']!r} "
+            "(another run's simulator on this domain?)"))
         self._windows: dict[float, dict] = {}  # t_end -> window row (t_start, t_end, completed), taken
         # node -> (future, param idx, first sent, request, last sent)
         self._pending: dict[str, tuple[object, list[int], float, SetParameters.Request, float]] = {}
@@ -309,11 +311,7 @@ class EscTunerNode(Node):
         return None if clock.ros_time_is_active and now_ns == 0 else now_ns * 1e-9
 
     def _on_window(self, msg: Throughput) -> None:
-        taken, first = self._run.admits(msg.run_id)
-        if first:
-            self.get_logger().warning(f"ignoring /throughput of run {msg.run_id!r}: this run is "
-                                      f"{self._run.run_id!r} (another run's simulator on this domain?)")
-        if not taken:
+        if not self._run.admits(msg.run_id):
             return
         t_end, t_start = to_s(msg.window_end), to_s(msg.window_start)
         if not math.isfinite(msg.rate_per_hour) or msg.rate_per_hour < 0 or t_end <= t_start:

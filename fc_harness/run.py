@@ -224,13 +224,13 @@ class Progress:
         node.create_subscription(EscState, "/esc/state", self._on_state, LATCHED_QOS)
 
     def _on_window(self, msg) -> None:
-        if not self._run.admits(msg.run_id)[0]:
+        if not self._run.admits(msg.run_id):
             return
         self.t_s = to_s(msg.window_end)
         self.rate = msg.rate_per_hour
 
     def _on_state(self, msg) -> None:
-        if not self._run.admits(msg.run_id)[0]:
+        if not self._run.admits(msg.run_id):
             return
         self.params = {p.name: p.applied_raw for p in msg.parameters}
         for p in msg.parameters:

@@ -117,7 +117,7 @@ def build_summary(bag_dir: Path, config: dict) -> dict:
                            "a bag of an older msgs_schema? (docs/bags.md)") from err
         if m.topic == "/sim_summary":
             msg = json.loads(msg.data)
-        if not run.admits(msg.get("run_id", "") if m.topic == "/sim_summary" else msg.run_id)[0]:
+        if not run.admits(msg.get("run_id", "") if m.topic == "/sim_summary" else msg.run_id):
             continue
         if m.topic == "/throughput":
             windows.append(_window(msg))

@@ -163,7 +163,7 @@ class SimNode(Node):
         self._loop: dict = {}  # the run loop's next instants, from a checkpoint
         self._resumed = False  # until the first sync point after a resume
         self._summary_readers = 0  # most /sim_summary subscribers seen at a sync point
-        self._run = RunFilter(p["run_id"])
+        self._run = RunFilter(p["run_id"], self._warn_foreign)
         self._last_esc: EscState | None = None
         self.planner_timeouts = 0
         self.sim = self._resume(floor) if p["checkpoint_file"] and os.path.exists(p["checkpoint_file"]) \
@@ -226,14 +226,14 @@ class SimNode(Node):
                 self._pace_anchor = None  # re-anchor pacing at the new rate
         self._p = values(self, PARAMS)
 
+    def _warn_foreign(self, other: str) -> None:
+        why = (f"ignoring /esc/state of run {other!r}: this run is {self._run.run_id!r} "
+               "(another run's tuner on this domain?)")
+        self.get_logger().warning(why)
+        self._diagnose("run_id", DiagnosticStatus.WARN, why)
+
     def _on_esc_state(self, msg: EscState) -> None:
-        taken, first = self._run.admits(msg.run_id)
-        if first:
-            why = (f"ignoring /esc/state of run {msg.run_id!r}: this run is {self._run.run_id!r} "
-                   f"(another run's tuner on this domain?)")
-            self.get_logger().warning(why)
-            self._diagnose("run_id", DiagnosticStatus.WARN, why)
-        if not taken:
+        if not self._run.admits(msg.run_id):
             return
         if to_s(msg.header.stamp) >= self._esc_stamp_s:
             self._esc_stamp_s, self._last_esc = to_s(msg.header.stamp), msg
@@ -399,7 +399,7 @@ class SimNode(Node):
 
     def _publish_windows(self, reports: list[WindowReport]) -> None:
         for report in reports:
-            self._throughput_pub.publish(throughput_msg(report, self._p["run_id"]))
+            self._throughput_pub.publish(throughput_msg(report, self._run.run_id))
         if reports:
             self._publish_status(reports[-1].t_end)
 

@@ -6,17 +6,19 @@ from fc_ros.run_id import RunFilter
 
 
 def test_a_filter_without_a_run_id_takes_everything():
-    run = RunFilter("")
-    assert run.admits("") == (True, False) and run.admits("other") == (True, False)
-    assert run.refused == {}
+    warned = []
+    run = RunFilter("", warned.append)
+    assert run.admits("") and run.admits("other")
+    assert run.refused == {} and warned == []
 
 
 def test_a_filter_takes_its_run_and_reports_each_other_run_once():
-    run = RunFilter("mine")
-    assert run.admits("mine") == (True, False)
-    assert run.admits("theirs") == (False, True)
-    assert run.admits("theirs") == (False, False)
-    assert run.admits("") == (False, True)  # a node started by hand, without one
+    warned = []
+    run = RunFilter("mine", warned.append)
+    assert run.admits("mine") and warned == []
+    assert not run.admits("theirs") and warned == ["theirs"]
+    assert not run.admits("theirs") and warned == ["theirs"]  # once per foreign run
+    assert not run.admits("") and warned == ["theirs", ""]  # a node started by hand, without one
     assert run.refused == {"theirs": 2, "": 1}
 
 
