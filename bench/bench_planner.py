@@ -3,6 +3,7 @@
     python bench/bench_planner.py [--n 200] [--rows 8 --cols 8 --density 0.9] [--seed 1]
                                   [--time-budget S] [--max-expansions N] [--ros]
                                   [--before OLD_SEARCH_PY] [--optimum-expansions N]
+                                  [--maps MAP1,MAP2 [--map-samples 200]]
 
 Each line: gamma, n plans, median/p90/p99/max planning ms, median/max nodes
 expanded, statuses, and for the plans a budget stopped (``stopped``) the
@@ -26,7 +27,14 @@ times each call round trip; each line then also has ``inproc_median_ms``
 ``node_planning_median_ms`` (the planning time the node reports) and
 ``paired_overhead_median_ms`` (median of round trip minus the node's own
 planning time, request by request). Exit code 1 when the node does not
-come up."""
+come up.
+
+``--maps`` also benches block states the maps produce: for each map, its
+simulator (default fleet, rho 2, the mid gamma, seed ``--seed``) runs in
+process until ``--map-samples`` digout requests are kept (every 5th after
+10 sim minutes, ``fc_harness.tuning_ranges.record``), and the same cases
+run on them; their lines carry ``"blocks": MAP`` and the block sizes
+instead of ``rows``/``cols``/``density``."""
 
 from __future__ import annotations
 
@@ -253,46 +261,64 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--before", metavar="SEARCH_PY", help="an older search.py to compare, same run")
     parser.add_argument("--optimum-expansions", type=int, default=0,
                         help="expansions to find the optimum of the stopped plans (0: skip)")
+    parser.add_argument("--maps", default="", help="also bench block states of these maps, e.g. MAP1,MAP2")
+    parser.add_argument("--map-samples", type=int, default=200, help="block states kept per map")
     args = parser.parse_args(argv)
-    requests = random_requests(args.n, args.rows, args.cols, args.density, args.seed)
+    sets = [({"rows": args.rows, "cols": args.cols, "density": args.density},
+             random_requests(args.n, args.rows, args.cols, args.density, args.seed))]
+    sets += [map_requests(name, args.map_samples, args.seed) for name in args.maps.split(",") if name]
     budgets = {"time_budget_s": args.time_budget, "max_expansions": args.max_expansions}
     versions = {"after": plan_with_bound}
     if args.before:
         versions = {"before": load_planner(args.before), **versions}
     if not args.ros:
-        _run(args, requests, budgets, versions, None)
+        _run(args, sets, budgets, versions, None)
         return 0
     try:
         with RosPlanner(args.max_expansions, args.time_budget) as ros:
-            _run(args, requests, budgets, versions, ros)
+            _run(args, sets, budgets, versions, ros)
     except RuntimeError as err:
         print(f"bench_planner: {err}", file=sys.stderr)
         return 1
     return 0
 
 
-def _run(args, requests: list[DigoutRequest], budgets: dict, versions: dict, ros: RosPlanner | None) -> None:
-    """Print one JSON line per gamma case and version: in process, then
-    (with ``ros``, current version only) through the service, with the
-    in-process median of the same run; quality figures as the module
-    docstring says."""
-    for label, gamma in GAMMAS.items():
-        weights = CostWeights(1.0, 1.0, gamma)
-        runs = {name: run_case(requests, weights, planner, **budgets) for name, planner in versions.items()}
-        stopped = {i for _, results in runs.values() for i, (plan, _) in enumerate(results)
-                   if plan.status != PlanStatus.OK}
-        optimum = optima(requests, weights, stopped, args.optimum_expansions) if args.optimum_expansions else {}
-        for name, (summary, results) in runs.items():
-            line = {"case": label, "gamma": gamma, "version": name, "rows": args.rows, "cols": args.cols,
-                    "density": args.density, **budgets, **summary, **quality(results, optimum)}
-            print(json.dumps(line), flush=True)
-        if ros is not None:
-            line = {"case": label, "gamma": gamma, "version": "after", "rows": args.rows, "cols": args.cols,
-                    "density": args.density, **budgets, "mode": "ros",
-                    **run_case_ros(ros, [replace(r, weights=weights) for r in requests]),
-                    "inproc_median_ms": runs["after"][0]["median_ms"]}
-            line["overhead_median_ms"] = round(line["median_ms"] - line["inproc_median_ms"], 3)
-            print(json.dumps(line), flush=True)
+def map_requests(name: str, samples: int, seed: int) -> tuple[dict, list[DigoutRequest]]:
+    """``samples`` digout requests recorded on map ``name`` (see the module
+    docstring) and the fields that describe them in the JSON lines."""
+    from fc_harness.tuning_ranges import OperatingPoint, record
+    from fc_sim_node.floor import load_floor
+
+    floor = load_floor(name)
+    requests, _ = record(floor, floor.default_robots, OperatingPoint(rho=2.0, gamma=GAMMAS["mid"], seed=seed),
+                         samples=samples)
+    sizes = sorted({f"{r.rows}x{r.cols}" for r in requests})
+    return {"blocks": name, "sizes": sizes}, requests
+
+
+def _run(args, sets: list[tuple[dict, list[DigoutRequest]]], budgets: dict, versions: dict,
+         ros: RosPlanner | None) -> None:
+    """Print one JSON line per request set, gamma case and version: in
+    process, then (with ``ros``, current version only) through the service,
+    with the in-process median of the same run; quality figures as the
+    module docstring says."""
+    for fields, requests in sets:
+        for label, gamma in GAMMAS.items():
+            weights = CostWeights(1.0, 1.0, gamma)
+            runs = {name: run_case(requests, weights, planner, **budgets) for name, planner in versions.items()}
+            stopped = {i for _, results in runs.values() for i, (plan, _) in enumerate(results)
+                       if plan.status != PlanStatus.OK}
+            optimum = optima(requests, weights, stopped, args.optimum_expansions) if args.optimum_expansions else {}
+            head = {"case": label, "gamma": gamma}
+            for name, (summary, results) in runs.items():
+                line = {**head, "version": name, **fields, **budgets, **summary, **quality(results, optimum)}
+                print(json.dumps(line), flush=True)
+            if ros is not None:
+                line = {**head, "version": "after", **fields, **budgets, "mode": "ros",
+                        **run_case_ros(ros, [replace(r, weights=weights) for r in requests]),
+                        "inproc_median_ms": runs["after"][0]["median_ms"]}
+                line["overhead_median_ms"] = round(line["median_ms"] - line["inproc_median_ms"], 3)
+                print(json.dumps(line), flush=True)
 
 
 if __name__ == "__main__":

@@ -34,13 +34,13 @@ the time budget (:data:`TIME_BUDGET_S`) guards against hangs. Blocks are at
 most :data:`MAX_CELLS` cells, so the set-up is bounded; the time budget and
 a state budget (memory) are checked between the pods of an expansion.
 
-A* gets the first half of the expansion budget (:data:`_PHASES`). If it
-has not finished by then, the least f in its queue is a lower bound on the
-optimum (the heuristic is consistent) and the rest of the budget goes to a
-dive: the same queue, reordered by ``g + 10 h``, looks for complete plans
-cheaper than the best known (the dig-out of :func:`_fallback` at first),
-still pruning on ``g + h``. A dive reopens a state reached again with a
-smaller g, so it is a branch and bound: the plan is proven optimal when the
+A* gets the first three quarters of the expansion budget (:data:`_PHASES`).
+If it has not finished by then, the least f in its queue is a lower bound on
+the optimum (the heuristic is consistent) and the rest of the budget goes to
+a dive: the same queue, reordered by ``g + 10 h``, looks for complete plans
+cheaper than the best known (the first plan of :func:`_fallback` at first:
+pods on a route pushed aside or dug), still pruning on ``g + h``. A dive
+reopens a state reached again with a smaller g, so it is a branch and bound: the plan is proven optimal when the
 queue runs out or the plan's cost meets the lower bound. Otherwise the plan
 returned is the cheapest found, with ``cost / lower bound`` its proven
 suboptimality.
@@ -81,9 +81,11 @@ _TIE = 1e-6  # f values this close, times (1 + max weight), tie: lower h first
 _GOAL = -1  # parent-map key of the best complete plan
 
 MAX_EXPANSIONS = 2_000
-"""Default expansion budget: about 0.5 s of search on a dense 8x8 block in
-CPython (0.1-0.25 ms per expansion once the queue is large), so the same
-request gives the same plan whatever the machine load."""
+"""Default expansion budget: 0.2-0.5 s of search on a dense 8x8 block in
+CPython (0.1-0.25 ms per expansion once the queue is large, more on a busy
+machine), so the same request gives the same plan whatever the machine
+load. The maps' blocks needed at most 100 expansions (MAP1, MAP2) and 173
+(MAP1_N1)."""
 TIME_BUDGET_S = 5.0
 """Default wall-time budget: a hang guard, about ten times what the
 expansion budget takes; a plan it stops depends on the machine load."""
@@ -95,7 +97,7 @@ _STATES_PER_EXPANSION = 100
 """The search stops once it has queued this many states per expansion of
 its budget: memory bounded whatever the block (about 450 bytes a state;
 a dense 8x8 block queues 35-40 per expansion)."""
-_PHASES = ((0.5, 1.0), (0.5, 10.0))
+_PHASES = ((0.75, 1.0), (0.25, 10.0))
 """The search's phases: (share of the expansion budget, weight of h in the
 queue order g + weight * h). Weight 1 is A*; a larger one a dive for
 cheaper complete plans (see the module docstring)."""
@@ -105,9 +107,11 @@ cheaper complete plans (see the module docstring)."""
 class _Block:
     """Geometry of a ``rows x cols`` block: bit masks and neighbour lists."""
 
+    cols: int
     full: int
     boundary: int
     neighbours: tuple[tuple[int, ...], ...]
+    around: tuple[int, ...]  # mask of each cell's neighbours
     depth: tuple[float, ...]  # grid distance of each cell to the nearest boundary cell (inf: none)
     shallow: tuple[int, ...]  # shallow[d]: mask of the cells of depth <= d
     grow: Callable[[int], int]  # cells 4-adjacent to a mask
@@ -148,9 +152,11 @@ def _block(rows: int, cols: int, boundary: tuple[bool, ...]) -> _Block:
                 depth[nb] = depth[cell] + 1
                 frontier.append(nb)
     return _Block(
+        cols=cols,
         full=full,
         boundary=sum(1 << cell for cell in range(n) if boundary[cell]),
         neighbours=tuple(neighbours),
+        around=tuple(sum(1 << nb for nb in cell_nbs) for cell_nbs in neighbours),
         depth=tuple(depth),
         shallow=tuple(sum(1 << c for c in range(n) if depth[c] <= d)
                       for d in range(int(max((x for x in depth if x != math.inf), default=0)) + 1)),
@@ -169,15 +175,17 @@ def _cells(mask: int):
 def _layers(block: _Block, start: int, free: int) -> list[int]:
     """Cells reachable from ``start`` through ``free`` cells, by distance:
     ``layers[i]`` holds the cells at distance ``i + 1``."""
-    grow = block.grow
-    seen = frontier = 1 << start
+    grow, around = block.grow, block.around
+    seen = 1 << start
+    frontier = around[start] & free
     layers: list[int] = []
-    while True:
-        frontier = grow(frontier) & free & ~seen
-        if not frontier:
-            return layers
+    while frontier:
         seen |= frontier
         layers.append(frontier)
+        # a single cell (the usual case among few free cells) by table
+        grown = around[frontier.bit_length() - 1] if frontier & (frontier - 1) == 0 else grow(frontier)
+        frontier = grown & free & ~seen
+    return layers
 
 
 def _obstacle_distance(block: _Block, occupied: int, target: int, alpha: float, inner: float,
@@ -211,18 +219,19 @@ def _obstacle_distance(block: _Block, occupied: int, target: int, alpha: float, 
             top -= 1
         if top < 0:
             return best
-        grown = [grow(r) for r in reach[: top + 1]]
         changed = False
+        below = 0  # the cells next to reach[k - 1] before this step
         for k in range(top + 1):
-            cells = grown[k]
+            old = reach[k]
+            cells = grow(old)
             if cells & free_edge:
-                best = min(best, step + inner * k)
-            elif cells & occ_edge:
-                best = min(best, step + inner * k + edge)
-            new = reach[k] | (cells & free_in)
-            if k:
-                new |= grown[k - 1] & occ_in
-            if new != reach[k]:
+                if step + inner * k < best:
+                    best = step + inner * k
+            elif cells & occ_edge and step + inner * k + edge < best:
+                best = step + inner * k + edge
+            new = old | (cells & free_in) | (below & occ_in)
+            below = cells
+            if new != old:
                 changed = True
                 reach[k] = new
         if not changed:
@@ -231,17 +240,19 @@ def _obstacle_distance(block: _Block, occupied: int, target: int, alpha: float, 
 
 def _relevant_cells(block: _Block, occupied: int, target: int, alpha: float, obstacle: float,
                     limit: float) -> int:
-    """Mask of the cells some walk from ``target`` to the boundary costing at
-    most ``limit`` may pass, walks costing ``alpha`` per cell entered plus
-    ``obstacle`` per occupied cell entered: the cheapest walk to the cell,
-    plus ``alpha * depth`` for the rest, is within ``limit``. With
-    ``obstacle`` at most the weights of :func:`_obstacle_distance`, freeing
-    a cell outside it cannot lower that distance below ``limit``. Errs on
-    the inclusive side."""
+    """Mask of the cells some walk from ``target`` to the boundary costing
+    less than ``limit`` may pass, walks costing ``alpha`` per cell entered
+    plus ``obstacle`` per occupied cell entered: the cheapest walk to the
+    cell, plus ``alpha * depth`` for the rest, is below ``limit`` (by more
+    than ``1e-12 * limit``, for rounding). With ``obstacle`` at most the
+    weights of :func:`_obstacle_distance`, freeing a cell outside it cannot
+    lower that distance below ``limit - obstacle``: the search passes
+    ``SP + inner``, so freeing such a cell leaves SP as it is (walks that
+    cost exactly the limit only reach SP again)."""
     others = occupied & ~(1 << target)
     free = block.full & ~others
     grow, shallow = block.grow, block.shallow
-    limit *= 1.0 + 1e-9
+    limit *= 1.0 - 1e-12
     top = others.bit_count() if obstacle <= 0 else min(others.bit_count(), int(limit // obstacle))
     reach = [1 << target] * (top + 1)
     relevant = 0
@@ -256,13 +267,14 @@ def _relevant_cells(block: _Block, occupied: int, target: int, alpha: float, obs
         length += 1
         if alpha * length > limit:
             return relevant
-        grown = [grow(r) for r in reach]
         changed = False
+        below = 0  # the cells next to reach[k - 1] before this step
         for k in range(top + 1):
-            new = reach[k] | (grown[k] & free)
-            if k:
-                new |= grown[k - 1] & others
-            if new != reach[k]:
+            old = reach[k]
+            cells = grow(old)
+            new = old | (cells & free) | (below & others)
+            below = cells
+            if new != old:
                 changed = True
                 reach[k] = new
         if not changed:
@@ -323,22 +335,88 @@ def _validate(request: DigoutRequest, weights, max_expansions, time_budget_s) ->
 
 
 def _fallback(block: _Block, occupied: int, target: int, w: CostWeights) -> tuple[list, float]:
-    """A plan that always exists when the block has a boundary cell: along a
-    shortest grid path from the target to the nearest boundary cell, dig
-    every pod on it, the one nearest the boundary first, then slide the
-    target out. Returns its jobs and cost; the search's first upper bound."""
-    full = block.full
+    """The search's first upper bound: a plan that always exists when the
+    block has a boundary cell. Along a route from the target to the boundary,
+    each pod on it, the one nearest the boundary first, is either dug (slid
+    out along the cleared rest of the route) or *pushed aside*: the nearest
+    free cell off the route is brought to it by a chain of one-cell moves,
+    each pod between them moving one cell toward the free cell (``beta +
+    alpha`` per move), whichever costs less; then the target slides out.
+    Routes tried: the straight lines from the target to the boundary and
+    one shortest grid path (with every pod dug, the dig-out plan). Returns
+    the cheapest plan's jobs and cost."""
     if block.boundary >> target & 1:
         return [(target, target, None)], w.beta
-    exit_layer = next(layer for layer in _layers(block, target, full) if layer & block.boundary)
-    route = _path(block, target, next(_cells(exit_layer & block.boundary)), full)
+    best: tuple[list, float] = ([], math.inf)
+    for route in _routes(block, target):
+        plan = _clear_route(block, occupied, route, w)
+        if plan[1] < best[1]:
+            best = plan
+    return best
+
+
+def _routes(block: _Block, target: int):
+    """Routes from ``target`` to the boundary: the straight lines that reach
+    a boundary cell, then a shortest grid path (BFS, neighbours in N, S, W,
+    E order), as lists of cells from the target."""
+    cols = block.cols
+    rows = block.full.bit_length() // cols
+    r0, c0 = divmod(target, cols)
+    for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+        route, r, c = [target], r0 + dr, c0 + dc
+        while 0 <= r < rows and 0 <= c < cols:
+            route.append(r * cols + c)
+            if block.boundary >> route[-1] & 1:
+                yield route
+                break
+            r, c = r + dr, c + dc
+    exit_layer = next(layer for layer in _layers(block, target, block.full) if layer & block.boundary)
+    yield _path(block, target, next(_cells(exit_layer & block.boundary)), block.full)
+
+
+def _clear_route(block: _Block, occupied: int, route: list[int], w: CostWeights) -> tuple[list, float]:
+    """Jobs and cost of :func:`_fallback`'s plan along ``route``."""
     end, jobs = route[-1], []
+    avoid = sum(1 << cell for cell in route)
+    step = w.beta + w.alpha  # one pod moved one cell
     cost = w.beta + w.alpha * (len(route) - 1)
     for i in range(len(route) - 1, 0, -1):
-        if occupied >> route[i] & 1:
-            jobs.append((route[i], end, ActionType.DIG))
-            cost += w.beta + w.alpha * (len(route) - 1 - i) + w.gamma
-    return jobs + [(target, end, None)], cost
+        cell = route[i]
+        if not occupied >> cell & 1:
+            continue
+        dig = w.beta + w.gamma + w.alpha * (len(route) - 1 - i)
+        chain = _chain(block, occupied, cell, avoid, math.ceil(dig / step) - 1 if step > 0 else 0)
+        if chain and step * (len(chain) - 1) < dig:
+            for src, dst in zip(chain[1:], chain):  # each pod one cell toward the free cell
+                jobs.append((src, dst, ActionType.LOWER))
+            occupied ^= (1 << chain[0]) | (1 << cell)
+            cost += step * (len(chain) - 1)
+        else:
+            jobs.append((cell, end, ActionType.DIG))
+            occupied ^= 1 << cell
+            cost += dig
+    return jobs + [(route[0], end, None)], cost
+
+
+def _chain(block: _Block, occupied: int, cell: int, avoid: int, longest: int) -> list[int]:
+    """Cells ``[free, p1, ..., cell]`` of a shortest chain of occupied cells
+    from ``cell`` to a free cell, all off ``avoid`` but ``cell``, of at most
+    ``longest`` moves; ``[]`` if there is none."""
+    grow, allowed = block.grow, block.full & ~avoid
+    layers = [1 << cell]
+    seen = layers[0]
+    while len(layers) <= longest:
+        frontier = grow(layers[-1] & occupied) & allowed & ~seen
+        if not frontier:
+            return []
+        if frontier & ~occupied:
+            cells = [next(_cells(frontier & ~occupied))]
+            for layer in reversed(layers):  # back to ``cell``, one neighbour a layer
+                cells.append(next(_cells(grow(1 << cells[-1]) & layer)))
+            return cells
+        seen |= frontier
+        layers.append(frontier)
+    return []
 
 
 def _phase_limits(max_expansions: int) -> list[tuple[int, float]]:
@@ -363,9 +441,9 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
 
     Returns ``(jobs, stopped, expanded, lower)``: the jobs ``(pod cell, end
     cell, LOWER | DIG | None for the final target job)`` of the cheapest
-    plan, or of the best plan known when stopped early (at worst the dig-out
-    of :func:`_fallback`); ``stopped`` says why the search stopped early, ""
-    if it proved the plan optimal; ``lower`` a lower bound on the optimum
+    plan, or of the best plan known when stopped early (at worst the first
+    plan of :func:`_fallback`); ``stopped`` says why the search stopped
+    early, "" if it proved the plan optimal; ``lower`` a lower bound on the optimum
     under ``w``, up to one tie unit: the plan's cost when ``stopped`` is "",
     else the least f left in the queue when A* last ran.
     """
@@ -375,6 +453,7 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
     shift = full.bit_length()
     start = (target << shift) | occupied
     h_cache: dict[int, float] = {}
+    order_of: dict[int, list[int]] = {}  # target cell -> the cells by distance from it, then index
     best_g = {start: 0.0}
     parent: dict[int, tuple[int, tuple]] = {}
     closed: set[int] = set()  # expanded by A*, so with their least g
@@ -434,20 +513,34 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
         free = full & ~occ
         # Lazy lower bounds for children moving another pod off cell u: freeing
         # one cell lowers SP by at most its weight (``inner``, ``edge`` on the
-        # boundary), and not at all off the cells that cheap walks may pass.
+        # boundary), and not at all off the cells that cheaper walks may pass
+        # (``relevant``). Filling a cell off them leaves every cheapest walk
+        # open, so a child that touches no relevant cell has h exactly h_parent.
         relevant = _relevant_cells(block, occ, t, alpha, edge, h_parent - beta + inner)
         floor = beta + alpha * depth[t]
         lazy_in, lazy_edge = max(h_parent - inner, floor), max(h_parent - edge, floor)
         job_base = g + beta
+        cheapest = job_base + min(alpha, gamma)  # of any child moving another pod
         movable = occ & grow(free)
         for u in _cells(occ & boundary & ~movable & ~(1 << t)):  # can only be dug where it stands
             push((t << shift) | (occ ^ (1 << u)), job_base + gamma,
-                 lazy_edge if relevant >> u & 1 else h_parent, False, key, (u, u, ActionType.DIG))
+                 lazy_edge if relevant >> u & 1 else h_parent, not relevant >> u & 1, key, (u, u, ActionType.DIG))
         # Pods nearest the target first: among equal (f, h) the queue takes the
         # earliest pushed, and moves near the target are the likely useful ones.
         liftable = movable | (boundary & (1 << t))
-        rings = [1 << t] + _layers(block, t, full)
-        for u in (u for ring in rings for u in _cells(ring & liftable)):
+        order = order_of.get(t)
+        if order is None:
+            order = order_of[t] = [u for ring in [1 << t] + _layers(block, t, full) for u in _cells(ring)]
+        for u in order:
+            if not liftable >> u & 1:
+                continue
+            if u != t:
+                if relevant >> u & 1:
+                    lazy_h = lazy_edge if boundary >> u & 1 else lazy_in
+                else:
+                    lazy_h = h_parent
+                if cheapest + lazy_h >= goal_cost:
+                    continue  # no child of this pod can beat the best plan known
             check()
             layers = _layers(block, u, free)
             exit_ = nearest_boundary(u, layers)
@@ -461,20 +554,18 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
                         child = (v << shift) | (occ ^ (1 << u) ^ (1 << v))
                         push(child, job_base + alpha * (i + 1), h_of(child), True, key, (u, v, ActionType.LOWER))
                 continue
-            if relevant >> u & 1:
-                lazy_h = lazy_edge if boundary >> u & 1 else lazy_in
-            else:
-                lazy_h = h_parent
             lifted = (t << shift) | (occ ^ (1 << u))
             for i, layer in enumerate(layers):
                 g_child = job_base + alpha * (i + 1)
                 if g_child + lazy_h >= goal_cost:
                     break  # farther layers cost more
                 for v in _cells(layer):
-                    push(lifted | (1 << v), g_child, lazy_h, False, key, (u, v, ActionType.LOWER))
+                    push(lifted | (1 << v), g_child, lazy_h, not relevant & (1 << u | 1 << v), key,
+                         (u, v, ActionType.LOWER))
             if exit_ is not None:
                 child = (t << shift) | (occ ^ (1 << u))
-                push(child, job_base + alpha * exit_[0] + gamma, lazy_h, False, key, (u, exit_[1], ActionType.DIG))
+                push(child, job_base + alpha * exit_[0] + gamma, lazy_h, not relevant >> u & 1, key,
+                     (u, exit_[1], ActionType.DIG))
 
     def reorder(new_weight: float) -> None:
         """Enter a phase: reorder the queue by g + new_weight * h."""
@@ -490,14 +581,14 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
         while heap:
             check()  # also between lazy re-evaluations, each computing an h
             entry = heapq.heappop(heap)
-            _, f, _, _, key, g, exact = entry
+            _, f, h, _, key, g, exact = entry
             if f >= goal_cost:  # nothing left can beat the best plan known
                 if weight == 1.0:
                     break
                 continue
             if key in closed or g > best_g[key] or dived.get(key, math.inf) <= g:
                 continue
-            h_parent = h_of(key)
+            h_parent = h if exact else h_of(key)
             if not exact and g + h_parent > f:
                 counter += 1
                 f = g + h_parent
@@ -643,10 +734,11 @@ def plan_digout(
       exists: dig the pods on a path out). No actions.
     - BUDGET_EXHAUSTED: ``max_expansions`` expansions, ``time_budget_s``
       seconds, the state budget or ``cancel`` stopped the search;
-      ``actions`` is the best complete plan found (at worst the dig-out
-      along a shortest path), so the caller always has a plan to run, and
-      ``reason`` states its proven bound: ``cost <= r x optimum`` and the
-      lower bound on the optimum (see :func:`plan_with_bound`).
+      ``actions`` is the best complete plan found (at worst the first plan:
+      the pods on a route pushed aside or dug), so the caller always has a
+      plan to run, and ``reason`` states its proven bound: ``cost <= r x
+      optimum`` and the lower bound on the optimum (see
+      :func:`plan_with_bound`).
     """
     return plan_with_bound(request, weights, max_expansions=max_expansions, time_budget_s=time_budget_s,
                            cancel=cancel)[0]

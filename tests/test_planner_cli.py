@@ -32,7 +32,8 @@ def test_plans_a_block(tmp_path, capsys):
     assert plan["status"] == "OK" and plan["reason"] == ""
     # Target at [1, 1] slides down to the free edge cell [2, 1]: one lift, one slide.
     assert plan["counts"] == {"slide": 1, "lift": 1, "lower": 0, "dig": 0}
-    assert plan["cost"] == 2.0 and plan["nodes_expanded"] >= 1 and plan["ms"] >= 0
+    # The first plan already meets the heuristic: proven with no expansion.
+    assert plan["cost"] == 2.0 and plan["nodes_expanded"] == 0 and plan["ms"] >= 0
     assert plan["lower_bound"] == 2.0 and plan["bound_ratio"] == 1.0
     assert plan["actions"] == [
         {"type": "LIFT", "pod": 4, "from": [1, 1], "to": [1, 1], "robot": 0, "step": 0},

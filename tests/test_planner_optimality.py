@@ -391,14 +391,37 @@ def test_node_budget_returns_best_plan_so_far():
     ({"time_budget_s": 1e-9}, "time budget"),
     ({"cancel": lambda: True}, "cancelled"),
 ])
-def test_time_budget_and_cancel_give_the_fallback_dig_out(budget, reason):
+def test_time_budget_and_cancel_give_the_first_plan(budget, reason):
     request = dense_request()
     plan = plan_digout(request, CostWeights(1, 1, 20), **budget)
     assert plan.status == PlanStatus.BUDGET_EXHAUSTED and reason in plan.reason
     assert plan.nodes_expanded == 0
     replay(request, plan)
-    # Dig-out along a straight path: every pod on it dug, then the target slides out.
-    assert plan.n_lift == plan.n_dig + 1 and plan.n_lower == 0
+    # The first plan pushes pods aside where that beats digging them: cheaper
+    # than the dig-out of the three pods between the centre and the edge
+    # (21 + 22 + 23, then the target's lift and three slides).
+    assert plan.n_lower >= 1 and plan.cost < 70
+
+
+def test_first_plan_pushes_pods_aside_when_digging_costs_more():
+    """With no expansion at all the plan is the first upper bound: along the
+    cheapest route each pod is pushed aside by a chain of one-cell moves
+    from the nearest free cell, or dug where that is cheaper."""
+    # 4x5 full but (0, 4); target (1, 1). North: pods (0,3), (0,2), (0,1)
+    # each move one cell east (3 x (beta + alpha)), then the target slides
+    # north: 6 + 2. Every other route needs longer chains or digs.
+    occupancy = tuple(FREE if cell == 4 else cell for cell in range(20))
+    request = DigoutRequest(4, 5, occupancy, 6)
+    plan = plan_digout(request, CostWeights(1, 1, 20), time_budget_s=1e-9)
+    assert plan.nodes_expanded == 0 and plan.status == PlanStatus.BUDGET_EXHAUSTED
+    assert plan.cost == 8 and plan.n_dig == 0 and plan.n_lower == 3
+    assert [(a.pod, a.src, a.dst) for a in plan.actions if a.type == ActionType.SLIDE] == [
+        (3, 3, 4), (2, 2, 3), (1, 1, 2), (6, 6, 1)]
+    replay(request, plan)
+    # Digging (0, 1) in place (beta + gamma = 1.5) beats pushing it aside.
+    cheap = plan_digout(request, CostWeights(1, 1, 0.5), time_budget_s=1e-9)
+    assert cheap.cost == 3.5 and cheap.n_dig == 1 and cheap.n_lower == 0
+    replay(request, cheap)
 
 
 def test_zero_weights_terminate():
@@ -409,9 +432,9 @@ def test_zero_weights_terminate():
 
 def test_lazy_bounds_hold_off_the_relevant_cells():
     """Freeing a cell outside ``_relevant_cells`` (called as the search calls
-    it) never lowers the heuristic; freeing any cell lowers it by at most
-    that cell's weight: beta + alpha off the boundary, beta + min(alpha,
-    gamma) on it."""
+    it) leaves the heuristic as it is, and so does then filling a free cell
+    outside it; freeing any cell lowers it by at most that cell's weight:
+    beta + alpha off the boundary, beta + min(alpha, gamma) on it."""
     rng = random.Random(11)
     for _ in range(150):
         side = rng.choice([5, 6, 7])
@@ -436,3 +459,11 @@ def test_lazy_bounds_hold_off_the_relevant_cells():
             assert h_child >= h - (edge if boundary[u] else inner) - 1e-9
             if not relevant >> u & 1:
                 assert h_child >= h - 1e-9, (request, w, u)
+                # Its pod lowered on a free cell off the relevant cells (or dug):
+                # h stays exactly h, as the search marks those children.
+                for v in [v for v in range(n) if occupancy[v] == FREE and not relevant >> v & 1][:3]:
+                    moved = list(freed)
+                    moved[v] = occupancy[u]
+                    h_moved = heuristic(DigoutRequest(side, side, tuple(moved), target), w)
+                    assert abs(h_moved - h) <= 1e-9, (request, w, u, v)
+                assert abs(h_child - h) <= 1e-9, (request, w, u)
