@@ -142,3 +142,15 @@ class Plan:
     @property
     def n_dig(self) -> int:
         return self.count(ActionType.DIG)
+
+    def most_lifted(self) -> int:
+        """Most pods lifted at once (robots under pods), in action order."""
+        lifted: set[int] = set()
+        most = 0
+        for a in self.actions:
+            if a.type == ActionType.LIFT:
+                lifted.add(a.pod)
+            elif a.type in (ActionType.LOWER, ActionType.DIG):
+                lifted.discard(a.pod)
+            most = max(most, len(lifted))
+        return most

@@ -139,7 +139,9 @@ class RunSpec:
     ``gamma0`` None is the default initial dig cost, 0.4 of the gamma range
     (the paper's normalised theta_0); a given ``gamma0`` or ``rho0`` must lie
     inside the range of a tuned parameter (ValueError otherwise). ``sim``
-    overrides SimConfig fields other than robots, seed, rho and events.
+    overrides SimConfig fields other than robots, seed, rho and events;
+    ``planner`` passes ``max_lifted`` or ``max_expansions`` to the planner
+    (ValueError for another name).
     ``method`` is the tuner (esc_tuner_node.tuners.METHODS, seeded by ``seed``;
     ``oracle`` its values, ``{name: raw}``, for method oracle); ``policy``
     "fixed" drives none (the passive tuner, whatever ``method``).
@@ -159,6 +161,7 @@ class RunSpec:
     events: list = field(default_factory=list)  # simulator scenario events
     sim: dict = field(default_factory=dict)  # SimConfig overrides (--sim)
     ranges: dict = field(default_factory=dict)  # tuning range overrides, {name: [lower, upper]}
+    planner: dict = field(default_factory=dict)  # plan_digout options: max_lifted, max_expansions
 
     def tuning_ranges(self, floor: Floor | None = None) -> dict[str, tuple[float, float]]:
         """[lower, upper] of each built-in parameter for this run (``floor``: the
@@ -204,8 +207,12 @@ def run(spec: RunSpec, progress: Callable[[float, float], None] | None = None,
     settings = EscSettings(**spec.esc)
     seeker = make_tuner(spec.method, spec.parameters(floor), settings, spec.seed, spec.oracle)
     weights = {"alpha": 1.0, "beta": 1.0, "gamma": spec.gamma0}
+    unknown = sorted(set(spec.planner) - {"max_lifted", "max_expansions"})
+    if unknown:
+        raise ValueError(f"RunSpec.planner: unknown option(s) {', '.join(unknown)}; known: max_lifted, "
+                         "max_expansions")
     sim = Simulation(floor, sim_config(spec.robots, spec.seed, spec.rho0, spec.sim, spec.events),
-                     lambda request: plan_digout(request, CostWeights(**weights)))
+                     lambda request: plan_digout(request, CostWeights(**weights), **spec.planner))
     active = spec.policy == "esc"
 
     def apply(states) -> None:

@@ -175,11 +175,15 @@ def _run(todo: list[Job], concurrency: int, results: dict[str, dict], describe: 
     walls: list[float] = []
     failed: list[Job] = []
     t0 = time.monotonic()
+
+    def fill() -> None:
+        while queue and len(pending) < concurrency:
+            job = queue.pop()
+            pending[_submit(job)] = job
+
     try:
-        while queue or pending:
-            while queue and len(pending) < concurrency:
-                job = queue.pop()
-                pending[_submit(job)] = job
+        fill()
+        while pending:
             [ref], _ = ray.wait(list(pending), num_returns=1)
             job = pending.pop(ref)
             try:
@@ -195,6 +199,7 @@ def _run(todo: list[Job], concurrency: int, results: dict[str, dict], describe: 
                 results[job.name] = result
                 walls.append(wall_s)
                 note = f"{describe(result)} ({wall_s:.0f} s)".strip()
+            fill()  # the next run starts before this line reports what is running
             ended = len(walls) + len(failed)
             left = len(todo) - ended
             eta = _duration(sum(walls) / len(walls) * left / concurrency) if walls else "?"

@@ -145,6 +145,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--gamma", type=float, default=defaults.gamma, help="dig weight")
     parser.add_argument("--max-expansions", type=int, default=MAX_EXPANSIONS)
     parser.add_argument("--time-budget", type=float, default=TIME_BUDGET_S, help="seconds")
+    parser.add_argument("--max-lifted", type=int, default=1,
+                        help="pods lifted at once, each on its own robot (2+: the multi-robot model)")
     args = parser.parse_args(argv)
     try:
         if args.grid == "-":
@@ -157,7 +159,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fc-plan: {args.grid}: {exc}", file=sys.stderr)
         return 2
     plan, lower_bound = plan_with_bound(request, CostWeights(args.alpha, args.beta, args.gamma),
-                                        max_expansions=args.max_expansions, time_budget_s=args.time_budget)
+                                        max_expansions=args.max_expansions, time_budget_s=args.time_budget,
+                                        max_lifted=args.max_lifted)
     if plan.status == PlanStatus.BAD_REQUEST:
         print(f"fc-plan: {args.grid}: bad request: {plan.reason}", file=sys.stderr)
         return 2

@@ -1,9 +1,9 @@
 """ROS 2 adapter for the digout planner: serves ``msgs_schema/srv/PlanDigout``.
 
-Parameters alpha, beta, gamma (plan cost weights) and the search budget
-change at run time through the standard parameter services (``ros2 param
-set /planner_node gamma 12.0``); a change applies to the next request, never
-to one being planned. Out-of-range or non-finite values are rejected with a
+Parameters alpha, beta, gamma (plan cost weights), the search budget and
+the model (``max_lifted``) change at run time through the standard
+parameter services (``ros2 param set /planner_node gamma 12.0``); a change
+applies to the next request, never to one being planned. Out-of-range or non-finite values are rejected with a
 reason and change nothing.
 """
 
@@ -18,7 +18,7 @@ from fc_ros.launch import run_node
 from fc_ros.params import ParamSpec, declare, values
 from msgs_schema.srv import PlanDigout
 from planner_node.messages import plan_to_response, request_from_msg
-from planner_node.search import MAX_EXPANSIONS, TIME_BUDGET_S, plan_with_bound
+from planner_node.search import MAX_EXPANSIONS, MAX_LIFTED, TIME_BUDGET_S, plan_with_bound
 
 PARAMS = (
     ParamSpec("alpha", 1.0, "Cost of one SLIDE", 0.0, 10.0),
@@ -28,6 +28,8 @@ PARAMS = (
               100, 50_000_000),
     ParamSpec("time_budget_ms", TIME_BUDGET_S * 1000.0, "Wall time per request: a hang guard; a plan it cuts "
               "short depends on machine load", 1.0, 600_000.0),
+    ParamSpec("max_lifted", 1, "Most pods a plan holds lifted at once, each on its own robot: 1 one at a "
+              "time, 2+ the paper's multi-robot model (docs/planner.md)", 1, MAX_LIFTED),
     ParamSpec("service_name", "/plan_digout", "Name of the PlanDigout service", read_only=True),
 )
 
@@ -59,6 +61,7 @@ class PlannerNode(Node):
             self.weights,
             max_expansions=s["max_expansions"],
             time_budget_s=s["time_budget_ms"] / 1000.0,
+            max_lifted=s["max_lifted"],
         )
         self.plans_served += 1
         return plan_to_response(plan, res, lower_bound)

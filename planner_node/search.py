@@ -7,7 +7,9 @@ Search model
 - A state is ``(occupied-cells bitmask, target cell)`` with no pod lifted.
   Pods other than the target are interchangeable, so their ids are not part
   of the state; they are put back when the plan is written out.
-- One pod is lifted at a time. The search moves in *jobs*: one robot lifts
+- One pod is lifted at a time (``max_lifted = 1``, the default; 2 or more
+  then also searches the multi-robot model of :mod:`planner_node.multilift`,
+  from this search's plan). The search moves in *jobs*: one robot lifts
   a pod, slides it along a shortest path through free cells, then lowers it
   (anywhere it reached) or digs it out of the block (from the nearest
   boundary cell it can reach). A job is the sequence LIFT, SLIDE*, LOWER|DIG
@@ -63,8 +65,6 @@ import math
 import numbers
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from functools import lru_cache
 
 from fc_digout.plan import (
     FREE,
@@ -75,6 +75,8 @@ from fc_digout.plan import (
     Plan,
     PlanStatus,
 )
+from planner_node import multilift
+from planner_node.block import Block, block_of, cells_of, free_layers, shortest_path
 
 _EPS = 1e-9  # per-action cost added in the search, times (1 + max weight)
 _TIE = 1e-6  # f values this close, times (1 + max weight), tie: lower h first
@@ -93,6 +95,10 @@ MAX_CELLS = 400
 """Largest block planned (rows * cols): the maps' blocks are N x N with
 N <= 20. Set-up is linear in the cells and an expansion grows with their
 square, so a bound on the cells bounds the time between budget checks."""
+MAX_LIFTED = 16
+"""Most pods a plan may hold lifted at once (``max_lifted``), each on its
+own robot; 1, the default, is the one-lifted search of this module, 2 or
+more the multi-robot model of :mod:`planner_node.multilift`."""
 _STATES_PER_EXPANSION = 100
 """The search stops once it has queued this many states per expansion of
 its budget: memory bounded whatever the block (about 450 bytes a state;
@@ -103,92 +109,7 @@ queue order g + weight * h). Weight 1 is A*; a larger one a dive for
 cheaper complete plans (see the module docstring)."""
 
 
-@dataclass(frozen=True)
-class _Block:
-    """Geometry of a ``rows x cols`` block: bit masks and neighbour lists."""
-
-    cols: int
-    full: int
-    boundary: int
-    neighbours: tuple[tuple[int, ...], ...]
-    around: tuple[int, ...]  # mask of each cell's neighbours
-    depth: tuple[float, ...]  # grid distance of each cell to the nearest boundary cell (inf: none)
-    shallow: tuple[int, ...]  # shallow[d]: mask of the cells of depth <= d
-    grow: Callable[[int], int]  # cells 4-adjacent to a mask
-
-
-def _grower(cols: int, full: int, not_first_col: int, not_last_col: int) -> Callable[[int], int]:
-    """``grow(mask)``: the cells 4-adjacent to ``mask``, as a closure (hot path)."""
-
-    def grow(mask: int) -> int:
-        return (((mask & not_last_col) << 1) | ((mask & not_first_col) >> 1)
-                | (mask << cols) | (mask >> cols)) & full
-
-    return grow
-
-
-@lru_cache(maxsize=64)
-def _block(rows: int, cols: int, boundary: tuple[bool, ...]) -> _Block:
-    """Geometry of a block, in time and memory linear in its cells (times
-    its depth for ``shallow``), so bounded by :data:`MAX_CELLS`."""
-    n = rows * cols
-    first = sum(1 << (r * cols) for r in range(rows))
-    last = first << (cols - 1)
-    full = (1 << n) - 1
-    neighbours = []
-    for cell in range(n):
-        r, c = divmod(cell, cols)
-        steps = ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1))
-        neighbours.append(
-            tuple(rr * cols + cc for rr, cc in steps if 0 <= rr < rows and 0 <= cc < cols)
-        )
-    depth = [math.inf] * n
-    frontier = [cell for cell in range(n) if boundary[cell]]
-    for cell in frontier:
-        depth[cell] = 0
-    for cell in frontier:  # BFS: frontier grows while iterated
-        for nb in neighbours[cell]:
-            if depth[nb] == math.inf:
-                depth[nb] = depth[cell] + 1
-                frontier.append(nb)
-    return _Block(
-        cols=cols,
-        full=full,
-        boundary=sum(1 << cell for cell in range(n) if boundary[cell]),
-        neighbours=tuple(neighbours),
-        around=tuple(sum(1 << nb for nb in cell_nbs) for cell_nbs in neighbours),
-        depth=tuple(depth),
-        shallow=tuple(sum(1 << c for c in range(n) if depth[c] <= d)
-                      for d in range(int(max((x for x in depth if x != math.inf), default=0)) + 1)),
-        grow=_grower(cols, full, full & ~first, full & ~last),
-    )
-
-
-def _cells(mask: int):
-    """Cell indices of the set bits of ``mask``, ascending."""
-    while mask:
-        low = mask & -mask
-        yield low.bit_length() - 1
-        mask ^= low
-
-
-def _layers(block: _Block, start: int, free: int) -> list[int]:
-    """Cells reachable from ``start`` through ``free`` cells, by distance:
-    ``layers[i]`` holds the cells at distance ``i + 1``."""
-    grow, around = block.grow, block.around
-    seen = 1 << start
-    frontier = around[start] & free
-    layers: list[int] = []
-    while frontier:
-        seen |= frontier
-        layers.append(frontier)
-        # a single cell (the usual case among few free cells) by table
-        grown = around[frontier.bit_length() - 1] if frontier & (frontier - 1) == 0 else grow(frontier)
-        frontier = grown & free & ~seen
-    return layers
-
-
-def _obstacle_distance(block: _Block, occupied: int, target: int, alpha: float, inner: float,
+def _obstacle_distance(block: Block, occupied: int, target: int, alpha: float, inner: float,
                        edge: float) -> float:
     """Cheapest walk from ``target`` to a boundary cell: ``alpha`` per cell
     entered, plus ``inner`` per occupied non-boundary cell and ``edge`` for
@@ -238,7 +159,7 @@ def _obstacle_distance(block: _Block, occupied: int, target: int, alpha: float, 
             return best
 
 
-def _relevant_cells(block: _Block, occupied: int, target: int, alpha: float, obstacle: float,
+def _relevant_cells(block: Block, occupied: int, target: int, alpha: float, obstacle: float,
                     limit: float) -> int:
     """Mask of the cells some walk from ``target`` to the boundary costing
     less than ``limit`` may pass, walks costing ``alpha`` per cell entered
@@ -289,7 +210,7 @@ def _obstacle_costs(w: CostWeights) -> tuple[float, float]:
     return w.beta + w.alpha, w.beta + min(w.alpha, w.gamma)
 
 
-def _lower_bound(block: _Block, occupied: int, target: int, w: CostWeights) -> float:
+def _lower_bound(block: Block, occupied: int, target: int, w: CostWeights) -> float:
     """The heuristic: cost still needed from a state with nothing lifted."""
     return w.beta + _obstacle_distance(block, occupied, target, w.alpha, *_obstacle_costs(w))
 
@@ -297,12 +218,12 @@ def _lower_bound(block: _Block, occupied: int, target: int, w: CostWeights) -> f
 def heuristic(request: DigoutRequest, weights: CostWeights) -> float:
     """Admissible, consistent lower bound on the cost of any plan for a valid
     ``request`` under ``weights`` (no perturbation). For tests and tools."""
-    block = _block(request.rows, request.cols, request.boundary_mask())
+    block = block_of(request.rows, request.cols, request.boundary_mask())
     occupied = sum(1 << cell for cell, pod in enumerate(request.occupancy) if pod != FREE)
     return _lower_bound(block, occupied, request.occupancy.index(request.target_pod), weights)
 
 
-def _validate(request: DigoutRequest, weights, max_expansions, time_budget_s) -> str | None:
+def _validate(request: DigoutRequest, weights, max_expansions, time_budget_s, max_lifted) -> str | None:
     """Reason a request cannot be planned, or None."""
     if not isinstance(weights, CostWeights):
         return f"weights must be CostWeights, got {type(weights).__name__}"
@@ -331,10 +252,12 @@ def _validate(request: DigoutRequest, weights, max_expansions, time_budget_s) ->
         return f"max_expansions must be an int >= 1, got {max_expansions!r}"
     if not (isinstance(time_budget_s, (int, float)) and time_budget_s > 0):
         return f"time_budget_s must be > 0, got {time_budget_s!r}"
+    if isinstance(max_lifted, bool) or not (isinstance(max_lifted, int) and 1 <= max_lifted <= MAX_LIFTED):
+        return f"max_lifted must be an int in [1, {MAX_LIFTED}], got {max_lifted!r}"
     return None
 
 
-def _fallback(block: _Block, occupied: int, target: int, w: CostWeights) -> tuple[list, float]:
+def _fallback(block: Block, occupied: int, target: int, w: CostWeights) -> tuple[list, float]:
     """The search's first upper bound: a plan that always exists when the
     block has a boundary cell. Along a route from the target to the boundary,
     each pod on it, the one nearest the boundary first, is either dug (slid
@@ -355,7 +278,7 @@ def _fallback(block: _Block, occupied: int, target: int, w: CostWeights) -> tupl
     return best
 
 
-def _routes(block: _Block, target: int):
+def _routes(block: Block, target: int):
     """Routes from ``target`` to the boundary: the straight lines that reach
     a boundary cell, then a shortest grid path (BFS, neighbours in N, S, W,
     E order), as lists of cells from the target."""
@@ -370,11 +293,11 @@ def _routes(block: _Block, target: int):
                 yield route
                 break
             r, c = r + dr, c + dc
-    exit_layer = next(layer for layer in _layers(block, target, block.full) if layer & block.boundary)
-    yield _path(block, target, next(_cells(exit_layer & block.boundary)), block.full)
+    exit_layer = next(layer for layer in free_layers(block, target, block.full) if layer & block.boundary)
+    yield shortest_path(block, target, next(cells_of(exit_layer & block.boundary)), block.full)
 
 
-def _clear_route(block: _Block, occupied: int, route: list[int], w: CostWeights) -> tuple[list, float]:
+def _clear_route(block: Block, occupied: int, route: list[int], w: CostWeights) -> tuple[list, float]:
     """Jobs and cost of :func:`_fallback`'s plan along ``route``."""
     end, jobs = route[-1], []
     avoid = sum(1 << cell for cell in route)
@@ -398,7 +321,7 @@ def _clear_route(block: _Block, occupied: int, route: list[int], w: CostWeights)
     return jobs + [(route[0], end, None)], cost
 
 
-def _chain(block: _Block, occupied: int, cell: int, avoid: int, longest: int) -> list[int]:
+def _chain(block: Block, occupied: int, cell: int, avoid: int, longest: int) -> list[int]:
     """Cells ``[free, p1, ..., cell]`` of a shortest chain of occupied cells
     from ``cell`` to a free cell, all off ``avoid`` but ``cell``, of at most
     ``longest`` moves; ``[]`` if there is none."""
@@ -410,9 +333,9 @@ def _chain(block: _Block, occupied: int, cell: int, avoid: int, longest: int) ->
         if not frontier:
             return []
         if frontier & ~occupied:
-            cells = [next(_cells(frontier & ~occupied))]
+            cells = [next(cells_of(frontier & ~occupied))]
             for layer in reversed(layers):  # back to ``cell``, one neighbour a layer
-                cells.append(next(_cells(grow(1 << cells[-1]) & layer)))
+                cells.append(next(cells_of(grow(1 << cells[-1]) & layer)))
             return cells
         seen |= frontier
         layers.append(frontier)
@@ -434,7 +357,7 @@ class _Stop(Exception):
     """A budget ran out within an expansion; the message says which."""
 
 
-def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expansions: int,
+def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansions: int,
            deadline: float, cancel: Callable[[], bool] | None):
     """A* over jobs, then, if its share of the expansion budget runs out, a
     dive; see the module docstring and :data:`_PHASES`.
@@ -502,7 +425,7 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
             return 0, u
         for i, layer in enumerate(layers):
             if layer & boundary:
-                return i + 1, next(_cells(layer & boundary))
+                return i + 1, next(cells_of(layer & boundary))
         return None
 
     def expand(key: int, g: float, h_parent: float) -> None:
@@ -522,7 +445,7 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
         job_base = g + beta
         cheapest = job_base + min(alpha, gamma)  # of any child moving another pod
         movable = occ & grow(free)
-        for u in _cells(occ & boundary & ~movable & ~(1 << t)):  # can only be dug where it stands
+        for u in cells_of(occ & boundary & ~movable & ~(1 << t)):  # can only be dug where it stands
             push((t << shift) | (occ ^ (1 << u)), job_base + gamma,
                  lazy_edge if relevant >> u & 1 else h_parent, not relevant >> u & 1, key, (u, u, ActionType.DIG))
         # Pods nearest the target first: among equal (f, h) the queue takes the
@@ -530,7 +453,7 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
         liftable = movable | (boundary & (1 << t))
         order = order_of.get(t)
         if order is None:
-            order = order_of[t] = [u for ring in [1 << t] + _layers(block, t, full) for u in _cells(ring)]
+            order = order_of[t] = [u for ring in [1 << t] + free_layers(block, t, full) for u in cells_of(ring)]
         for u in order:
             if not liftable >> u & 1:
                 continue
@@ -542,14 +465,14 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
                 if cheapest + lazy_h >= goal_cost:
                     continue  # no child of this pod can beat the best plan known
             check()
-            layers = _layers(block, u, free)
+            layers = free_layers(block, u, free)
             exit_ = nearest_boundary(u, layers)
             if u == t:
                 if exit_ is not None and job_base + alpha * exit_[0] < goal_cost:
                     goal_cost = job_base + alpha * exit_[0]
                     parent[_GOAL] = (key, (u, exit_[1], None))
                 for i, layer in enumerate(layers):
-                    for v in _cells(layer):
+                    for v in cells_of(layer):
                         check()  # each child's h is computed here
                         child = (v << shift) | (occ ^ (1 << u) ^ (1 << v))
                         push(child, job_base + alpha * (i + 1), h_of(child), True, key, (u, v, ActionType.LOWER))
@@ -559,7 +482,7 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
                 g_child = job_base + alpha * (i + 1)
                 if g_child + lazy_h >= goal_cost:
                     break  # farther layers cost more
-                for v in _cells(layer):
+                for v in cells_of(layer):
                     push(lifted | (1 << v), g_child, lazy_h, not relevant & (1 << u | 1 << v), key,
                          (u, v, ActionType.LOWER))
             if exit_ is not None:
@@ -630,32 +553,14 @@ def _astar(block: _Block, occupied: int, target: int, w: CostWeights, max_expans
     return jobs, stopped, expanded, lower
 
 
-def _path(block: _Block, start: int, end: int, free: int) -> list[int]:
-    """Cells of a shortest path from ``start`` to ``end`` through ``free``
-    cells, both ends included (BFS, neighbours in N, S, W, E order)."""
-    came = {start: start}
-    frontier = [start]
-    for cell in frontier:
-        if cell == end:
-            break
-        for nb in block.neighbours[cell]:
-            if free >> nb & 1 and nb not in came:
-                came[nb] = cell
-                frontier.append(nb)
-    path = [end]
-    while path[-1] != start:
-        path.append(came[path[-1]])
-    return path[::-1]
-
-
-def _write_jobs(block: _Block, occupancy: tuple[int, ...], jobs) -> list[list[Action]]:
+def _write_jobs(block: Block, occupancy: tuple[int, ...], jobs) -> list[list[Action]]:
     """Replay jobs on the real occupancy and spell each out as atomic actions."""
     pods = list(occupancy)
     occupied = sum(1 << cell for cell, pod in enumerate(pods) if pod != FREE)
     written = []
     for u, end, last in jobs:
         pod = pods[u]
-        cells = _path(block, u, end, block.full & ~occupied)
+        cells = shortest_path(block, u, end, block.full & ~occupied)
         actions = [Action(ActionType.LIFT, pod, u, u)]
         actions += [Action(ActionType.SLIDE, pod, a, b) for a, b in zip(cells, cells[1:])]
         pods[u] = FREE
@@ -677,20 +582,32 @@ def _schedule(jobs: list[list[Action]]) -> list[Action]:
     Rule: a job starts one step after the last earlier job that touches any
     of its cells has finished, else at step 0; jobs on disjoint cells commute,
     so running them at once gives the same block as running them in order.
-    A robot that lowered its pod is free for a later job starting after it
-    finished (lowest index first); a robot that dug left with its pod.
+    A job that starts with a LIFT takes a robot that is free when it starts
+    (lowest index first); one that does not (the multi-robot model, a pod
+    still lifted) goes on with the robot under its pod. A robot that lowered
+    its pod is free again after that job; one that dug left with its pod.
     """
     placed: list[tuple[set[int], int]] = []  # (cells, last step) of each job
     robot_free_at: list[float] = []  # first step each robot may start again
+    carrier: dict[int, int] = {}  # lifted pod -> its robot
     out = []
     for actions in jobs:
         cells = {a.src for a in actions} | {a.dst for a in actions if a.dst >= 0}
         first = max((end + 1 for other, end in placed if other & cells), default=0)
         last = first + len(actions) - 1
-        robot = next((r for r, at in enumerate(robot_free_at) if at <= first), len(robot_free_at))
-        if robot == len(robot_free_at):
-            robot_free_at.append(0)
-        robot_free_at[robot] = last + 1 if actions[-1].type == ActionType.LOWER else math.inf
+        pod = actions[0].pod
+        if actions[0].type == ActionType.LIFT:
+            robot = next((r for r, at in enumerate(robot_free_at) if at <= first), len(robot_free_at))
+            if robot == len(robot_free_at):
+                robot_free_at.append(0)
+        else:
+            robot = carrier[pod]
+        if actions[-1].type == ActionType.LOWER:
+            robot_free_at[robot] = last + 1
+            carrier.pop(pod, None)
+        else:  # dug, or still under its pod
+            robot_free_at[robot] = math.inf
+            carrier[pod] = robot
         placed.append((cells, last))
         out += [
             Action(a.type, a.pod, a.src, a.dst, robot=robot, step=first + i)
@@ -712,12 +629,17 @@ def plan_digout(
     max_expansions: int = MAX_EXPANSIONS,
     time_budget_s: float = TIME_BUDGET_S,
     cancel: Callable[[], bool] | None = None,
+    max_lifted: int = 1,
 ) -> Plan:
     """Cheapest digout plan bringing ``request.target_pod`` lifted onto a
     boundary cell of its block.
 
     ``request.weights``, when not None, overrides ``weights``. ``cancel`` is
-    polled once per expansion; returning True stops the search. The default
+    polled once per expansion; returning True stops the search.
+    ``max_lifted`` is the most pods the plan may hold lifted at once, each
+    on its own robot: 1 plans with one pod in the air at a time; 2 or more
+    then searches the paper's multi-robot model (:mod:`planner_node.multilift`)
+    for a cheaper plan, with the same budgets again. The default
     budgets make the expansion budget (deterministic) the one that stops a
     hard search; the time budget is a hang guard (see :data:`MAX_EXPANSIONS`).
     Every stage is bounded (blocks of at most :data:`MAX_CELLS` cells) or
@@ -741,7 +663,7 @@ def plan_digout(
       :func:`plan_with_bound`).
     """
     return plan_with_bound(request, weights, max_expansions=max_expansions, time_budget_s=time_budget_s,
-                           cancel=cancel)[0]
+                           cancel=cancel, max_lifted=max_lifted)[0]
 
 
 def plan_with_bound(
@@ -751,6 +673,7 @@ def plan_with_bound(
     max_expansions: int = MAX_EXPANSIONS,
     time_budget_s: float = TIME_BUDGET_S,
     cancel: Callable[[], bool] | None = None,
+    max_lifted: int = 1,
 ) -> tuple[Plan, float]:
     """:func:`plan_digout`'s plan and a proven lower bound on the optimum
     cost: ``plan.cost`` when OK, ``inf`` for NO_PLAN, ``nan`` for
@@ -765,24 +688,35 @@ def plan_with_bound(
 
     w = request.weights if request.weights is not None else weights
     try:
-        reason = _validate(request, w, max_expansions, time_budget_s)
+        reason = _validate(request, w, max_expansions, time_budget_s, max_lifted)
     except TypeError as exc:  # e.g. occupancy or boundary not a sequence
         reason = f"malformed request: {exc}"
     if reason:
         return answer(PlanStatus.BAD_REQUEST, reason,
                       weights=w if isinstance(w, CostWeights) else CostWeights()), math.nan
-    block = _block(request.rows, request.cols, request.boundary_mask())
+    block = block_of(request.rows, request.cols, request.boundary_mask())
     if not block.boundary:
         return answer(PlanStatus.NO_PLAN, "block has no boundary cell", weights=w), math.inf
     eps = _EPS * (1.0 + max(w.alpha, w.beta, w.gamma))
     search_w = CostWeights(w.alpha + eps, w.beta + eps, w.gamma + eps)
     occupied = sum(1 << cell for cell, pod in enumerate(request.occupancy) if pod != FREE)
     target = request.occupancy.index(request.target_pod)
-    jobs, stopped, expanded, lower = _astar(block, occupied, target, search_w, max_expansions,
-                                            started + time_budget_s, cancel)
-    actions = _schedule(_write_jobs(block, tuple(request.occupancy), jobs))
+    deadline = started + time_budget_s
+    jobs, stopped, expanded, lower = _astar(block, occupied, target, search_w, max_expansions, deadline, cancel)
+    written = _write_jobs(block, tuple(request.occupancy), jobs)
+    if max_lifted > 1:
+        upper = sum(plan_cost(Plan(PlanStatus.OK, actions=job), search_w) for job in written)
+        moves, stopped, more, lower = multilift.search(
+            block, occupied, target, search_w, max_lifted, max_expansions, _STATES_PER_EXPANSION * max_expansions,
+            upper, lambda: "time budget hit" if time.perf_counter() > deadline else "", cancel,
+            _TIE * (1.0 + max(w.alpha, w.beta, w.gamma)))
+        expanded += more
+        if moves is not None:
+            written = multilift.write_moves(block, tuple(request.occupancy), moves)
+        if stopped:
+            stopped += " in the multi-robot search"
     plan = answer(PlanStatus.BUDGET_EXHAUSTED if stopped else PlanStatus.OK, "",
-                  actions=actions, weights=w, nodes_expanded=expanded)
+                  actions=_schedule(written), weights=w, nodes_expanded=expanded)
     plan.cost = plan_cost(plan, w)
     if not stopped:
         return plan, plan.cost

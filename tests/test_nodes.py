@@ -73,6 +73,16 @@ def test_planner_parameters_and_service(planner, capsys):
         cut = session.call(PlanDigout, "/plan_digout", dense)
         assert cut.status == PlanDigout.Response.STATUS_BUDGET_EXHAUSTED, cut.reason
         assert 0 < cut.lower_bound <= cut.cost and "x optimum" in cut.reason
+        # The multi-robot model, switched on at run time, finds a cheaper plan (7 -> 5).
+        for name, value in (("alpha", "0.0"), ("beta", "1.0"), ("gamma", "20.0"), ("max_expansions", "2000")):
+            assert cli.param_set(session, "/planner_node", name, value) == 0
+        pair = PlanDigout.Request(rows=2, cols=4, occupancy=[-1, 0, 1, 2, 3, 4, -1, 5], target_pod=3,
+                                  boundary=[False, False, False, True, False, False, False, True])
+        assert session.call(PlanDigout, "/plan_digout", pair).cost == 7.0
+        assert cli.param_set(session, "/planner_node", "max_lifted", "2") == 0
+        assert session.call(PlanDigout, "/plan_digout", pair).cost == 5.0
+        assert cli.param_set(session, "/planner_node", "max_lifted", "0") == 1
+        assert "max_lifted" in capsys.readouterr().err
         assert cli.topic_list(session, with_types=True) == 0
         assert "/parameter_events [rcl_interfaces/msg/ParameterEvent]" in capsys.readouterr().out
         bad = session.call(PlanDigout, "/plan_digout", PlanDigout.Request(rows=3, cols=3, occupancy=[0], target_pod=0))

@@ -20,7 +20,7 @@ def block(rows, cols, free=(), target=0):
 
 def test_block_over_the_limit_is_refused_before_any_setup(monkeypatch):
     request = block(100, 100)
-    monkeypatch.setattr(search, "_block", lambda *a: pytest.fail("geometry built for a refused block"))
+    monkeypatch.setattr(search, "block_of", lambda *a: pytest.fail("geometry built for a refused block"))
     tracemalloc.start()
     plan, lower = plan_with_bound(request, CostWeights())
     _, peak = tracemalloc.get_traced_memory()
@@ -61,11 +61,11 @@ class JumpingClock:
 
 
 def layers_calls(monkeypatch, jump_at, request, w):
-    """Calls of ``_layers`` (one per pod tried) in a one-expansion search
+    """Calls of ``free_layers`` (one per pod tried) in a one-expansion search
     whose clock jumps on call ``jump_at``, and the plan."""
     calls = []
-    real = search._layers
-    monkeypatch.setattr(search, "_layers", lambda *a: calls.append(1) or real(*a))
+    real = search.free_layers
+    monkeypatch.setattr(search, "free_layers", lambda *a: calls.append(1) or real(*a))
     monkeypatch.setattr(search, "time", JumpingClock(jump_at))
     plan = plan_digout(request, w, max_expansions=1, time_budget_s=1.0)
     return len(calls), plan

@@ -86,6 +86,7 @@ def one_line(err):
     (("--time-budget", "0"), "bad request: time_budget_s"),
     (("--alpha", "x"), "invalid float value: 'x'"),
     (("--max-expansions", "1.5"), "invalid int value"),
+    (("--max-lifted", "0"), "bad request: max_lifted"),
 ])
 def test_bad_weights_and_budgets_exit_2_on_stderr(tmp_path, capsys, flags, message):
     code, out, err = run(tmp_path, capsys, BLOCK, *flags)
@@ -131,3 +132,11 @@ def test_unreadable_file_exits_2(tmp_path, capsys):
     assert main([str(tmp_path / "missing.txt")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("fc-plan: ") and len(err.strip().splitlines()) == 1
+
+
+def test_max_lifted_plans_the_multi_robot_model(tmp_path, capsys):
+    pair = "boundary: E\n.###\nT#.#\n"
+    weights = ("--alpha", "0", "--beta", "1", "--gamma", "100")
+    for flags, cost in (((), 7.0), (("--max-lifted", "2"), 5.0)):
+        code, out, err = run(tmp_path, capsys, pair, *weights, *flags)
+        assert code == 0 and err == "" and json.loads(out)["cost"] == cost

@@ -20,9 +20,9 @@ from fc_digout.plan import (
     DigoutRequest,
     PlanStatus,
 )
+from planner_node.block import block_of
 from planner_node.search import (
     MAX_EXPANSIONS,
-    _block,
     _obstacle_costs,
     _relevant_cells,
     _schedule,
@@ -59,11 +59,9 @@ def atomic_moves(state, rows, cols, boundary, w):
         yield w.gamma, (occupied - {lifted}, target, None)
 
 
-def reference_cost(rows, cols, occupancy, target_pod, w, boundary=None):
-    """Optimal plan cost by uniform-cost search (inf if none)."""
-    boundary = edge_cells(rows, cols) if boundary is None else boundary
-    start = (frozenset(i for i, p in enumerate(occupancy) if p != FREE),
-             occupancy.index(target_pod), None)
+def uniform_cost(start, successors, is_goal):
+    """Cheapest cost from ``start`` to a state ``is_goal`` accepts, by
+    Dijkstra over ``successors(state)`` -> ``(cost, state)`` (inf if none)."""
     dist = {start: 0.0}
     tie = itertools.count()
     heap = [(0.0, next(tie), start)]
@@ -71,14 +69,22 @@ def reference_cost(rows, cols, occupancy, target_pod, w, boundary=None):
         d, _, state = heapq.heappop(heap)
         if d > dist[state]:
             continue
-        _, target, lifted = state
-        if lifted == target and target in boundary:
+        if is_goal(state):
             return d
-        for cost, nxt in atomic_moves(state, rows, cols, boundary, w):
+        for cost, nxt in successors(state):
             if d + cost < dist.get(nxt, math.inf):
                 dist[nxt] = d + cost
                 heapq.heappush(heap, (d + cost, next(tie), nxt))
     return math.inf
+
+
+def reference_cost(rows, cols, occupancy, target_pod, w, boundary=None):
+    """Optimal plan cost by uniform-cost search (inf if none)."""
+    boundary = edge_cells(rows, cols) if boundary is None else boundary
+    start = (frozenset(i for i, p in enumerate(occupancy) if p != FREE),
+             occupancy.index(target_pod), None)
+    return uniform_cost(start, lambda state: atomic_moves(state, rows, cols, boundary, w),
+                        lambda state: state[2] == state[1] and state[1] in boundary)
 
 
 def replay(request, plan):
@@ -448,7 +454,7 @@ def test_lazy_bounds_hold_off_the_relevant_cells():
         assert _obstacle_costs(w) == (inner, edge)
         occupied = sum(1 << c for c, p in enumerate(occupancy) if p != FREE)
         boundary = request.boundary_mask()
-        relevant = _relevant_cells(_block(side, side, boundary), occupied,
+        relevant = _relevant_cells(block_of(side, side, boundary), occupied,
                                    target, w.alpha, edge, h - w.beta + inner)
         for u in range(n):
             if occupancy[u] == FREE or u == target:

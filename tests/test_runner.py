@@ -100,7 +100,7 @@ def test_no_more_than_jobs_runs_are_in_flight(tmp_path, tiny, counted, capsys, j
     study.run_all(specs(tiny, n=3), tmp_path, jobs)
     assert counted["max_in_flight"] == jobs  # the cluster has 2 CPUs: jobs=1 is the runner's bound
     running = [int(m) for m in re.findall(r"running (\d+)", capsys.readouterr().out)]
-    assert len(running) == 3 and max(running) <= jobs - 1
+    assert running == [min(jobs, 3 - done) for done in (1, 2, 3)]  # after the next run started
 
 
 def test_progress_lines_say_done_running_failed_and_eta(tmp_path, tiny, capsys):
