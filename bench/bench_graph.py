@@ -5,6 +5,12 @@ in-process mode, measured back to back in one run. One JSON line per case.
 
 ``graph_over_inprocess`` is the wall-time ratio of the same run (same seed,
 same lockstep schedule, identical results) through ROS and in process.
+``sim_s_per_wall_s_graph`` counts fc-run's whole run (the nodes' start-up
+and discovery included: some 4-6 s here); ``..._graph_running`` only the
+simulator's run phase (``run_wall_s`` of its summary: from the start of sim
+time to its end), the rate a long run approaches. ``planner_calls`` are the
+digouts planned over ROS; ``direct_lifts`` the targets already on a boundary
+cell, lifted without asking (the planner's answer for any weights).
 """
 
 from __future__ import annotations
@@ -43,7 +49,8 @@ def case(map_name: str, robots: int, hours: float, seed: int = 1) -> dict:
         "graph_over_inprocess": round(summary["config"]["wall_s"] / inprocess_s, 3),
         "sim_s_per_wall_s_inprocess": round(sim_s / inprocess_s, 1),
         "sim_s_per_wall_s_graph": round(sim_s / summary["config"]["wall_s"], 1),
-        "planner_calls": fast["sim"].get("planner_calls"),
+        "sim_s_per_wall_s_graph_running": round(sim_s / summary["sim"]["run_wall_s"], 1),
+        "planner_calls": fast["sim"].get("planner_calls"), "direct_lifts": fast["sim"].get("direct_lifts"),
         "same_windows": fast["windows"] == summary["windows"],
     }
 

@@ -7,8 +7,10 @@ rosbag2 uses (sequences indented under their key, ``""`` for empty strings,
 same mapping unwrapped under ``serialized_metadata``.
 """
 
+import copy
 import json
 import re
+from functools import lru_cache
 from pathlib import Path
 
 import yaml
@@ -52,8 +54,15 @@ def dump_qos_profiles(profiles):
 def load_qos_profiles(text):
     """Profiles back from ``offered_qos_profiles`` text; ``[]`` for an empty string.
 
-    Raises ValueError when the text is not a YAML sequence of mappings.
+    Raises ValueError when the text is not a YAML sequence of mappings. The
+    parse is cached (a recorder rebuilds its metadata at every flush), and
+    each call gets its own copy.
     """
+    return copy.deepcopy(_parsed_qos_profiles(text))
+
+
+@lru_cache(maxsize=256)
+def _parsed_qos_profiles(text):
     if not text:
         return []
     loaded = yaml.safe_load(text)
@@ -70,6 +79,13 @@ def _scalar(value):
     if isinstance(value, (int, float)):
         return repr(value)
     text = str(value)
+    return text if _plain(text) else json.dumps(text)
+
+
+@lru_cache(maxsize=4096)
+def _plain(text):
+    """Whether ``text`` reads back as itself written as a plain YAML scalar
+    (cached: the same names, types and hashes recur at every flush)."""
     plain = (text and text[0] not in _PLAIN_UNSAFE_START and text == text.strip()
              and ": " not in text and " #" not in text and "\n" not in text)
     if plain:
@@ -77,7 +93,7 @@ def _scalar(value):
             plain = yaml.safe_load(text) == text
         except yaml.YAMLError:
             plain = False
-    return text if plain else json.dumps(text)
+    return bool(plain)
 
 
 def _lines(value, indent):

@@ -154,3 +154,20 @@ class Plan:
                 lifted.discard(a.pod)
             most = max(most, len(lifted))
         return most
+
+
+def direct_lift(request: DigoutRequest) -> Plan | None:
+    """The plan of a target that needs no digout: it already stands on a
+    boundary cell, so one LIFT brings it out. Every plan must lift the
+    target, so under any non-negative weights nothing is cheaper, and the
+    planner answers the same plan; callers may lift such a target without
+    asking it. None when the target is not on a boundary cell or not on
+    the block (then ask the planner, which also answers malformed requests)."""
+    try:
+        cell = request.occupancy.index(request.target_pod)
+    except ValueError:
+        return None
+    if request.target_pod == FREE or len(request.boundary) not in (0, len(request.occupancy)) \
+            or not request.boundary_mask()[cell]:
+        return None
+    return Plan(PlanStatus.OK, actions=[Action(ActionType.LIFT, request.target_pod, cell, cell)])

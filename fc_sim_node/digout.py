@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, NamedTuple
 
-from fc_digout.plan import FREE, Action, ActionType, DigoutRequest, Plan, PlannerUnavailable, PlanStatus
+from fc_digout.plan import FREE, Action, ActionType, DigoutRequest, Plan, PlannerUnavailable, PlanStatus, direct_lift
 from fc_sim_node.events import EventKind
 from fc_sim_node.fleet import AWAITING_CELL, NO_POD, RobotState, StationGoal
 from fc_sim_node.storage import NOT_STORED
@@ -290,6 +290,10 @@ class Digouts:
     def _call_planner(self, req: Request) -> Plan | None:
         f, m = self.floor, self._metrics
         request = DigoutRequest(f.size, f.size, tuple(self._storage.occ[req.block]), req.pod)
+        lift = direct_lift(request)
+        if lift is not None:  # on a boundary cell: the planner's answer is known
+            m.direct_lifts += 1
+            return lift
         m.planner_calls += 1
         t0 = time.perf_counter()
         try:

@@ -85,6 +85,7 @@ class Metrics:
         self.sum_retrieval_s = 0.0
         self.sum_dig = self.sum_slide = 0
         self.planner_calls = 0
+        self.direct_lifts = 0  # targets on a boundary cell, lifted without asking the planner
         self.planner_ms = 0.0
         self.planner_failures: collections.Counter[str] = collections.Counter()
         self.last_planner_exception = ""
@@ -207,7 +208,7 @@ class Metrics:
             "mean_requests_outstanding": self.outstanding_area / t if t > 0 else 0.0,
             "robot_state_share": dict(zip(STATE_NAMES, shares)),
             "plans_started": self.plans_started, "digs": self.digs, "slides": self.slides,
-            "planner_calls": self.planner_calls, "planner_ms": self.planner_ms,
+            "planner_calls": self.planner_calls, "direct_lifts": self.direct_lifts, "planner_ms": self.planner_ms,
             "planner_failures": dict(sorted(self.planner_failures.items())),
             "last_planner_exception": self.last_planner_exception,
             "requests_pending": len(st.pending), "requests_cancelled": self.cancelled,

@@ -429,6 +429,7 @@ class SimNode(Node):
         """Run to ``duration_s`` (or until shut down), then publish the summary."""
         p = self._p
         self._wait_for_start()
+        run_t0 = time.monotonic()  # the run's own wall time, start-up and the wait for subscribers excluded
         end_s = p["duration_s"] if p["duration_s"] > 0 else math.inf
         clock_period, sync_period = p["clock_period_s"], p["sync_period_s"]
         view_period = p["floor_view_period_s"]
@@ -466,6 +467,7 @@ class SimNode(Node):
         if p["checkpoint_file"]:  # the run is over: a later start with this file begins a new one
             os.remove(p["checkpoint_file"])
         summary = {**self.sim.summary(), "run_id": self._run.run_id, "planner_timeouts": self.planner_timeouts,
+                   "run_wall_s": time.monotonic() - run_t0,
                    **({"other_runs_ignored": dict(self._run.refused)} if self._run.refused else {})}
         self._summary_pub.publish(String(data=json.dumps(summary, default=str)))
         done = summary.get("completed")

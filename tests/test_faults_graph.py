@@ -152,7 +152,7 @@ def undisturbed(tmp_path_factory) -> dict:
 def _same_run(got: dict, want: dict) -> None:
     assert got["windows"] == want["windows"]
     assert got["esc_updates"] == want["esc_updates"]
-    timing = ("planner_ms", "planner_timeouts")  # wall-clock figures
+    timing = ("planner_ms", "planner_timeouts", "run_wall_s")  # wall-clock figures
     assert {k: v for k, v in got["sim"].items() if k not in timing} == \
         {k: v for k, v in want["sim"].items() if k not in timing}
     assert got["totals"] == want["totals"]

@@ -19,6 +19,7 @@ from fc_digout.plan import (
     CostWeights,
     DigoutRequest,
     PlanStatus,
+    direct_lift,
 )
 from planner_node.block import block_of
 from planner_node.search import (
@@ -473,3 +474,22 @@ def test_lazy_bounds_hold_off_the_relevant_cells():
                     h_moved = heuristic(DigoutRequest(side, side, tuple(moved), target), w)
                     assert abs(h_moved - h) <= 1e-9, (request, w, u, v)
                 assert abs(h_child - h) <= 1e-9, (request, w, u)
+
+
+def test_direct_lift_is_the_plan_of_a_target_on_the_boundary():
+    """fc_digout's direct_lift, which the simulator uses instead of asking, is
+    what the search plans for a target on a boundary cell, under any weights."""
+    rng = random.Random(11)
+    checked = 0
+    for _ in range(300):
+        request, w = random_case(rng)
+        cell = request.occupancy.index(request.target_pod)
+        lift = direct_lift(request)
+        if not request.boundary_mask()[cell]:
+            assert lift is None
+            continue
+        plan = plan_digout(request, w)
+        assert lift.status == plan.status == PlanStatus.OK and lift.actions == plan.actions
+        checked += 1
+    assert checked > 50
+    assert direct_lift(DigoutRequest(2, 2, (0, FREE, FREE, FREE), 7)) is None  # not on the block

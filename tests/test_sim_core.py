@@ -151,7 +151,9 @@ def test_planner_that_never_plans_retargets_and_keeps_running():
     sim = Simulation(small_floor(), SimConfig(robots=10, seed=1, rho=1), lambda r: Plan(PlanStatus.NO_PLAN))
     sim.run_until(600.0)
     s = sim.summary()
-    assert s["completed"] == 0 and s["requests_retargeted"] > 0
+    assert s["requests_retargeted"] > 0 and s["planner_failures"]["NO_PLAN"] == s["planner_calls"] > 0
+    # Only the targets on a boundary cell, which need no plan, are retrieved.
+    assert s["plans_started"] == s["direct_lifts"] > 0 and s["digs"] == s["slides"] == 0
 
 
 def test_logout_stops_service_at_logged_off_stations():
@@ -228,3 +230,20 @@ def test_map2_full_shift_with_astar_runs_to_the_end():
     lam = s["completed"] / s["sim_s"]
     assert s["mean_requests_outstanding"] == pytest.approx(lam * s["mean_retrieval_time_s"], rel=0.05)
     json.dumps(s, allow_nan=False)
+
+
+def test_targets_on_a_boundary_cell_are_lifted_without_the_planner():
+    """The simulator asks the planner only for buried targets; the others get
+    the plan the planner would give (test_planner_optimality checks that)."""
+    asked = []
+
+    def recording(request):
+        asked.append(request)
+        return planner(2.0)(request)
+
+    sim = Simulation(small_floor(), SimConfig(robots=20, seed=2, rho=2), recording)
+    sim.run_until(1800.0)
+    s = sim.summary()
+    assert s["direct_lifts"] > 0 and s["planner_calls"] == len(asked) > 0
+    assert all(not r.boundary_mask()[r.occupancy.index(r.target_pod)] for r in asked)
+    assert s["plans_started"] <= s["planner_calls"] + s["direct_lifts"]
