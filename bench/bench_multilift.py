@@ -1,8 +1,9 @@
 """The multi-robot model (``max_lifted >= 2``) against one pod in the air:
 plan cost and planning time on the floor's block states, and throughput.
 
-    python bench/bench_multilift.py [--maps MAP1,MAP2] [--samples 200] [--gammas 0.5,3,5.5]
-                                    [--lifted 2,3] [--floor MAP1:300:4,MAP2:1600:2] [--seeds 2]
+    python bench/bench_multilift.py [--maps MAP1,MAP2] [--samples 200] [--dense 6:5:40]
+                                    [--gammas 0.5,3,5.5] [--lifted 2,3] [--beta 1]
+                                    [--floor MAP1:300:4,MAP2:1600:2] [--seeds 2]
 
 Blocks: for each map, its simulator (default fleet, rho 2, gamma 3, seed 1)
 runs in process until ``--samples`` digout requests are kept (every 5th
@@ -94,7 +95,7 @@ def floor_case(case: str, seed: int, max_lifted: int) -> dict:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--maps", default="MAP1,MAP2")
-    ap.add_argument("--dense", default="8:6:50", help="side:free cells:n random dense blocks ('' for none)")
+    ap.add_argument("--dense", default="6:5:40", help="side:free cells:n random dense blocks ('' for none)")
     ap.add_argument("--samples", type=int, default=200)
     ap.add_argument("--gammas", default="0.5,3,5.5")
     ap.add_argument("--lifted", default="2,3", help="max_lifted values compared with 1")

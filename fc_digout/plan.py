@@ -144,15 +144,16 @@ class Plan:
         return self.count(ActionType.DIG)
 
     def most_lifted(self) -> int:
-        """Most pods lifted at once (robots under pods), in action order."""
+        """Most pods lifted at once (robots under pods): per step, those still
+        lifted from earlier steps plus the step's LIFTs (a step's actions run
+        at once, so its LOWERs free their robots only after it)."""
         lifted: set[int] = set()
         most = 0
-        for a in self.actions:
-            if a.type == ActionType.LIFT:
-                lifted.add(a.pod)
-            elif a.type in (ActionType.LOWER, ActionType.DIG):
-                lifted.discard(a.pod)
+        for step in sorted({a.step for a in self.actions}):
+            actions = [a for a in self.actions if a.step == step]
+            lifted |= {a.pod for a in actions if a.type == ActionType.LIFT}
             most = max(most, len(lifted))
+            lifted -= {a.pod for a in actions if a.type in (ActionType.LOWER, ActionType.DIG)}
         return most
 
 
@@ -160,14 +161,21 @@ def direct_lift(request: DigoutRequest) -> Plan | None:
     """The plan of a target that needs no digout: it already stands on a
     boundary cell, so one LIFT brings it out. Every plan must lift the
     target, so under any non-negative weights nothing is cheaper, and the
-    planner answers the same plan; callers may lift such a target without
-    asking it. None when the target is not on a boundary cell or not on
-    the block (then ask the planner, which also answers malformed requests)."""
-    try:
-        cell = request.occupancy.index(request.target_pod)
-    except ValueError:
+    A* planner answers the same actions; callers may lift such a target
+    without asking it. ``cost`` is NaN: it is ``beta`` under the planner's
+    weights, which the caller need not know.
+
+    None (ask the planner) unless the target is on a boundary cell of a
+    well-formed request without weights of its own: occupancy and boundary
+    of the block's length, the target there once. Further checks (pod ids,
+    block size) are the planner's; the simulator's requests pass them.
+    """
+    n = request.rows * request.cols
+    occupancy = request.occupancy
+    if request.weights is not None or len(occupancy) != n or len(request.boundary) not in (0, n) \
+            or request.target_pod == FREE or occupancy.count(request.target_pod) != 1:
         return None
-    if request.target_pod == FREE or len(request.boundary) not in (0, len(request.occupancy)) \
-            or not request.boundary_mask()[cell]:
+    cell = occupancy.index(request.target_pod)
+    if not request.boundary_mask()[cell]:
         return None
-    return Plan(PlanStatus.OK, actions=[Action(ActionType.LIFT, request.target_pod, cell, cell)])
+    return Plan(PlanStatus.OK, actions=[Action(ActionType.LIFT, request.target_pod, cell, cell)], cost=math.nan)

@@ -35,6 +35,13 @@ SIM_SET_BY_HARNESS = {"robots": "--robots", "seed": "--seed/--seeds", "rho": "--
 """SimConfig fields the harness sets itself, and where they come from: ``--sim`` refuses them."""
 
 
+MODEL_VERSION = 2
+"""Raised by each change that alters runs at the same settings (the
+simulator, the planner's plans, the law): a saved experiment run of another
+version, or of none, is run again (``fc_harness.study.saved_matches``).
+2: the planner of fc8e4b8, which picks other plans among equal-cost optima."""
+
+
 def sim_fields() -> dict[str, dataclasses.Field]:
     """The SimConfig fields ``--sim`` may set (read at run time: the model grows options)."""
     return {f.name: f for f in dataclasses.fields(SimConfig) if f.name not in SIM_SET_BY_HARNESS}
@@ -259,6 +266,7 @@ def run(spec: RunSpec, progress: Callable[[float, float], None] | None = None,
     config = dataclasses.asdict(spec)
     config.update(wall_s=time.monotonic() - wall0, warmup_s=settings.warmup_s, mode="in-process",
                   ranges={p.name: [p.lower, p.upper] for p in seeker.params},
-                  esc_settings=dataclasses.asdict(settings))  # the law's settings, defaults resolved
+                  esc_settings=dataclasses.asdict(settings),  # the law's settings, defaults resolved
+                  model_version=MODEL_VERSION)
     return clean({"config": config, "windows": windows, "esc_updates": updates, "sim": sim.summary(),
                   "totals": totals(windows, settings.warmup_s)})

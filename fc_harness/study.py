@@ -16,7 +16,7 @@ import numpy as np
 from esc_tuner_node.esc import EscSettings
 from esc_tuner_node.throughput import interval_throughput
 from fc_harness import runner
-from fc_harness.inprocess import RunSpec, run
+from fc_harness.inprocess import MODEL_VERSION, RunSpec, run
 from fc_sim_node.floor import Floor, load_floor
 
 
@@ -43,12 +43,13 @@ def gamma_at(map_name: str, normalised: float) -> float:
 
 
 def saved_matches(saved: dict | None, spec: RunSpec) -> bool:
-    """A saved run is this spec's: every RunSpec field equal (initial gamma
+    """A saved run is this spec's: made by this model (``MODEL_VERSION``),
+    every RunSpec field equal (initial gamma
     resolved; a field the saved run predates counts as its default, what
     such a run did), the same tuning ranges, and for a tuned run the same
     law settings with their defaults resolved (a run saved before the
     defaults changed, or without them, is run again)."""
-    if saved is None:
+    if saved is None or saved.get("config", {}).get("model_version") != MODEL_VERSION:
         return False
     settings = json.loads(json.dumps(asdict(EscSettings(**spec.esc))))
     if spec.policy != "fixed" and saved.get("config", {}).get("esc_settings") != settings:

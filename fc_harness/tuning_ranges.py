@@ -110,11 +110,14 @@ class RecordingPlanner:
 
 def record(floor: Floor, robots: int, point: OperatingPoint, *, warmup_s: float = 600.0, every: int = 5,
            samples: int = 500, max_s: float = 8 * 3600.0, sim: dict | None = None) -> tuple[list[DigoutRequest], dict]:
-    """The DigoutRequests the floor produces at ``point``: every ``every``-th after
+    """The DigoutRequests the floor produces at ``point`` (every target, those
+    already on a boundary cell included): every ``every``-th after
     ``warmup_s``, until ``samples`` are kept or ``max_s`` sim seconds have passed.
     Returns them and a record of the recording (sim time, requests seen)."""
     planner = RecordingPlanner(point.gamma, warmup_s, every, samples)
-    simulation = Simulation(floor, sim_config(robots, point.seed, point.rho, sim or {}), planner)
+    # Every target, also those on a boundary cell that the simulator lifts without asking by default.
+    simulation = Simulation(floor, sim_config(robots, point.seed, point.rho, {**(sim or {}), "direct_lifts": False}),
+                            planner)
     planner.sim = simulation
     t_s = 0.0
     while not planner.done and t_s < max_s:

@@ -72,7 +72,10 @@ class SimConfig:
     lanes and crossings (False: straight under the stored pods, sharing
     nothing); ``shuffle_helpers`` has a shuffled put-away's inward shifts done
     by a helper robot from the idle pool (False: by the laden robot itself);
-    ``zipf_s`` is the skew of pod demand.
+    ``zipf_s`` is the skew of pod demand. ``direct_lifts`` lifts a target
+    already on a boundary cell without asking the planner (its answer under
+    any weights, so runs are the same with the A* planner); False asks for
+    every target, for tools that record what the planner is asked.
 
     ``events`` holds ScenarioEvents; dicts of the same fields are converted
     (ValueError naming the event and field when one is bad).
@@ -94,6 +97,7 @@ class SimConfig:
     max_plan_failures: int = 3
     unladen_in_lanes: bool = True
     shuffle_helpers: bool = True
+    direct_lifts: bool = True
 
     def __post_init__(self) -> None:
         self.events = [ev if isinstance(ev, ScenarioEvent) else ScenarioEvent.from_dict(ev, f"SimConfig.events[{i}]")
@@ -109,7 +113,7 @@ class SimConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"SimConfig.{name} must be finite and >= 0, got {value!r}")
-        for name in ("unladen_in_lanes", "shuffle_helpers"):
+        for name in ("unladen_in_lanes", "shuffle_helpers", "direct_lifts"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"SimConfig.{name} must be true or false, got {getattr(self, name)!r}")
         if isinstance(self.max_plan_failures, bool) or not (isinstance(self.max_plan_failures, int)

@@ -239,9 +239,10 @@ class Digouts:
     """
 
     def __init__(self, floor: Floor, events: EventQueue, kin: Kinematics, fleet: Fleet, planner: Planner,
-                 retry_s: float, max_plan_failures: int):
+                 retry_s: float, max_plan_failures: int, direct_lifts: bool = True):
         self.floor = floor
         self.planner = planner
+        self.direct_lifts = direct_lifts
         self.retry_s, self.max_plan_failures = retry_s, max_plan_failures
         self.runs: dict[int, PlanRun] = {}
         self.crew_waiters: collections.deque[PlanRun] = collections.deque()
@@ -290,7 +291,7 @@ class Digouts:
     def _call_planner(self, req: Request) -> Plan | None:
         f, m = self.floor, self._metrics
         request = DigoutRequest(f.size, f.size, tuple(self._storage.occ[req.block]), req.pod)
-        lift = direct_lift(request)
+        lift = direct_lift(request) if self.direct_lifts else None
         if lift is not None:  # on a boundary cell: the planner's answer is known
             m.direct_lifts += 1
             return lift

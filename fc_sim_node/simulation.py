@@ -77,7 +77,7 @@ class Simulation:
                            config.unladen_in_lanes)
         self.stations = Stations(floor, self.events, self.kinematics, self.fleet, random.Random(f"{seed}:pick"))
         self.digouts = Digouts(floor, self.events, self.kinematics, self.fleet, planner, config.retry_s,
-                               config.max_plan_failures)
+                               config.max_plan_failures, config.direct_lifts)
         self.storage.connect(self.events, self.kinematics, self.fleet, self.lanes, self.stations, self.digouts,
                              self.metrics)
         self.lanes.connect(self.stations, self.storage)

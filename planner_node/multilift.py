@@ -61,7 +61,7 @@ def lower_bound(block: Block, occupied: int, lifted: int, target: int, w: CostWe
     standing = 0.0 if lifted >> target & 1 else w.beta
     if block.boundary >> target & 1:
         return standing
-    inner, edge = w.alpha + w.alpha, w.alpha + min(w.alpha, w.gamma)
+    enter_inner, enter_edge = w.alpha + w.alpha, w.alpha + min(w.alpha, w.gamma)  # entering a lifted pod's cell
     dist = {target: 0.0}
     heap = [(0.0, target)]
     while heap:
@@ -73,7 +73,7 @@ def lower_bound(block: Block, occupied: int, lifted: int, target: int, w: CostWe
         for nb in block.neighbours[cell]:
             step = w.alpha
             if occupied >> nb & 1:
-                step = edge if block.boundary >> nb & 1 else inner
+                step = enter_edge if block.boundary >> nb & 1 else enter_inner
                 if not lifted >> nb & 1:
                     step += w.beta
             if d + step < dist.get(nb, math.inf):
@@ -104,7 +104,8 @@ def search(block: Block, occupied: int, target: int, w: CostWeights, max_lifted:
     None if none was found; ``stopped`` is "" when the search finished
     (then no plan of this model beats the result by more than ``tie``) or
     says which budget stopped it; ``lower`` is a lower bound on this
-    model's optimum (the least f left when stopped).
+    model's optimum (when stopped, the largest f expanded, which is the
+    least f left up to one tie unit).
     """
     alpha, beta, gamma, full, boundary = w.alpha, w.beta, w.gamma, block.full, block.boundary
     shift = full.bit_length()

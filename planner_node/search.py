@@ -639,7 +639,9 @@ def plan_digout(
     ``max_lifted`` is the most pods the plan may hold lifted at once, each
     on its own robot: 1 plans with one pod in the air at a time; 2 or more
     then searches the paper's multi-robot model (:mod:`planner_node.multilift`)
-    for a cheaper plan, with the same budgets again. The default
+    for a cheaper plan, with the same expansion and state budgets again and
+    what is left of the time budget (so up to ``2 * max_expansions``
+    expansions in all); a plan it proves is OK in that model. The default
     budgets make the expansion budget (deterministic) the one that stops a
     hard search; the time budget is a hang guard (see :data:`MAX_EXPANSIONS`).
     Every stage is bounded (blocks of at most :data:`MAX_CELLS` cells) or
@@ -678,8 +680,9 @@ def plan_with_bound(
     """:func:`plan_digout`'s plan and a proven lower bound on the optimum
     cost: ``plan.cost`` when OK, ``inf`` for NO_PLAN, ``nan`` for
     BAD_REQUEST, and for BUDGET_EXHAUSTED the least f the A* phase left in
-    its queue (a lower bound as the heuristic is consistent), capped at
-    ``plan.cost``. Like the optimality of OK plans, the bound holds up to
+    its queue (a lower bound as the heuristic is consistent; with
+    ``max_lifted >= 2`` the multi-robot search's, a bound on that model's
+    optimum), capped at ``plan.cost``. Like the optimality of OK plans, the bound holds up to
     the tie tolerance ``1e-6 * (1 + max weight)`` (see the module docstring)."""
     started = time.perf_counter()
 
@@ -706,15 +709,18 @@ def plan_with_bound(
     written = _write_jobs(block, tuple(request.occupancy), jobs)
     if max_lifted > 1:
         upper = sum(plan_cost(Plan(PlanStatus.OK, actions=job), search_w) for job in written)
-        moves, stopped, more, lower = multilift.search(
+        moves, multi_stopped, more, lower = multilift.search(
             block, occupied, target, search_w, max_lifted, max_expansions, _STATES_PER_EXPANSION * max_expansions,
             upper, lambda: "time budget hit" if time.perf_counter() > deadline else "", cancel,
             _TIE * (1.0 + max(w.alpha, w.beta, w.gamma)))
         expanded += more
         if moves is not None:
             written = multilift.write_moves(block, tuple(request.occupancy), moves)
-        if stopped:
-            stopped += " in the multi-robot search"
+        if multi_stopped:  # say what each search did; the bound is the multi-robot search's
+            first = f"the one-lifted search {stopped}" if stopped else "the one-lifted plan is optimal in its model"
+            stopped = f"{multi_stopped} in the multi-robot search ({first})"
+        else:
+            stopped = ""  # the second search finished: optimal in the multi-robot model
     plan = answer(PlanStatus.BUDGET_EXHAUSTED if stopped else PlanStatus.OK, "",
                   actions=_schedule(written), weights=w, nodes_expanded=expanded)
     plan.cost = plan_cost(plan, w)

@@ -13,6 +13,7 @@ from test_planner_optimality import check_steps, dense_request, neighbours, rand
 
 from fc_digout.plan import FREE, CostWeights, PlanStatus
 from fc_sim_node.digout import check_plan
+from planner_node import multilift
 from planner_node.block import block_of
 from planner_node.cli import parse_grid
 from planner_node.multilift import lower_bound
@@ -45,28 +46,80 @@ def reference_cost(request, w, max_lifted):
                         lambda state: state[1] in state[2] and state[1] in boundary)
 
 
-def small_case(seed):
-    """A random block of at most 9 cells (the reference's states grow as 3^cells)."""
+def small_case(seed, payoff=False):
+    """A random block of at most 9 cells (the reference's states grow as 3^cells).
+    With ``payoff`` its weights are where a second pod in the air can pay:
+    lifts dear against slides, digs dearer still."""
     rng = random.Random(seed)
     while True:
         request, w = random_case(rng, max_side=3)
-        if request.rows * request.cols <= 9:
-            return request, w, rng.choice([2, 2, 3, 4])
+        if request.rows * request.cols <= 9 and (not payoff or min(request.rows, request.cols) > 1):
+            break
+    if payoff:
+        w = CostWeights(rng.choice([0.0, 0.5, 1.0]), rng.choice([3.0, 5.0, 10.0]), rng.choice([20.0, 100.0]))
+    return request, w, rng.choice([2, 2, 3, 4])
+
+
+def lifted_along(request, moves, k):
+    """Replay the search's moves; the most pods lifted after any move (<= k)."""
+    occupied = {c for c, p in enumerate(request.occupancy) if p != FREE}
+    lifted, most = set(), 0
+    for kind, u, end in moves:
+        if kind == multilift.LOWER:
+            lifted.discard(u)
+        elif kind == multilift.DIG:
+            occupied.discard(u)
+            lifted.discard(u)
+        else:
+            occupied.discard(u)
+            occupied.add(end)
+            lifted.discard(u)
+            lifted.add(end)
+        most = max(most, len(lifted))
+    return most
 
 
 @pytest.mark.parametrize("chunk", range(6))
 def test_multilift_cost_equals_exhaustive_search(chunk):
     for seed in range(chunk * 40, chunk * 40 + 40):
-        request, w, k = small_case(seed)
+        request, w, k = small_case(seed, payoff=seed % 2 == 1)
         plan = plan_digout(request, w, max_lifted=k)
         expected = reference_cost(request, w, k)
         assert plan.status == PlanStatus.OK, (seed, plan.reason)
         assert plan.cost == pytest.approx(expected, rel=1e-6, abs=1e-6), (seed, request, w, k)
         assert plan.cost == pytest.approx(w.alpha * plan.n_slide + w.beta * plan.n_lift + w.gamma * plan.n_dig)
         assert plan.cost <= plan_digout(request, w).cost + 1e-9
-        assert plan.most_lifted() <= k
         replay(request, plan)
         check_steps(plan)
+
+
+def test_the_exhaustive_cases_include_blocks_where_the_model_pays():
+    """Without such blocks the test above would pass with the search off."""
+    cheaper = 0
+    for seed in range(1, 240, 2):
+        request, w, k = small_case(seed, payoff=True)
+        cheaper += plan_digout(request, w, max_lifted=k).cost < plan_digout(request, w).cost - 1e-9
+    assert cheaper >= 4
+
+
+def test_the_search_holds_at_most_max_lifted_pods_in_the_air():
+    """The cap is the model's: along the plan's moves at most k pods are
+    lifted (the step schedule may still run disjoint jobs at once)."""
+    found = 0
+    for seed in range(1, 200, 2):
+        request, w, k = small_case(seed, payoff=True)
+        block = block_of(request.rows, request.cols, request.boundary_mask())
+        occupied = sum(1 << c for c, p in enumerate(request.occupancy) if p != FREE)
+        target = request.occupancy.index(request.target_pod)
+        one = plan_digout(request, w).cost
+        moves, stopped, _, _ = multilift.search(block, occupied, target, w, k, 10_000, 10**6, one, lambda: "",
+                                                None, 1e-6)
+        assert stopped == ""
+        if moves is not None:
+            found += 1
+            assert lifted_along(request, moves, k) <= k
+            assert moves[-1][0] == multilift.GOAL
+    assert found >= 5
 
 
 def test_one_lifted_reference_is_the_one_lifted_search():

@@ -493,3 +493,8 @@ def test_direct_lift_is_the_plan_of_a_target_on_the_boundary():
         checked += 1
     assert checked > 50
     assert direct_lift(DigoutRequest(2, 2, (0, FREE, FREE, FREE), 7)) is None  # not on the block
+    for odd in (DigoutRequest(2, 2, (0, FREE, FREE, FREE, FREE), 0),  # occupancy of another length
+                DigoutRequest(2, 2, (0, 0, FREE, FREE), 0),  # the target twice
+                DigoutRequest(2, 2, (0, FREE, FREE, FREE), 0, (True,)),  # boundary of another length
+                DigoutRequest(2, 2, (0, FREE, FREE, FREE), 0, weights=CostWeights(-1.0))):  # its own weights
+        assert direct_lift(odd) is None  # the planner answers those

@@ -93,6 +93,13 @@ def test_a_rerun_submits_only_the_runs_not_saved(tmp_path, tiny, counted, capsys
                for name, spec in todo.items()}
     study.run_all(changed, tmp_path, 2)
     assert counted["submitted"] == 4
+    # a saved run of another model version (or of none: saved before versions) is run again
+    saved = tmp_path / "runs" / "tiny_s1.json"
+    stale = json.loads(saved.read_text())
+    del stale["config"]["model_version"]
+    saved.write_text(json.dumps(stale))
+    study.run_all(changed, tmp_path, 2)
+    assert counted["submitted"] == 5
 
 
 @pytest.mark.parametrize("jobs", [1, 2])

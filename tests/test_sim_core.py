@@ -246,4 +246,10 @@ def test_targets_on_a_boundary_cell_are_lifted_without_the_planner():
     s = sim.summary()
     assert s["direct_lifts"] > 0 and s["planner_calls"] == len(asked) > 0
     assert all(not r.boundary_mask()[r.occupancy.index(r.target_pod)] for r in asked)
-    assert s["plans_started"] <= s["planner_calls"] + s["direct_lifts"]
+    # Switched off, the planner is asked for every target; with the A* planner the run is the same.
+    astar = functools.partial(plan_digout, weights=CostWeights(gamma=2.0))
+    on, off = (Simulation(small_floor(), SimConfig(robots=20, seed=2, rho=2, direct_lifts=lifts), astar)
+               for lifts in (True, False))
+    assert on.run_until(1800.0) == off.run_until(1800.0)
+    assert off.summary()["planner_calls"] == on.summary()["planner_calls"] + on.summary()["direct_lifts"]
+    assert off.summary()["direct_lifts"] == 0 < on.summary()["direct_lifts"]

@@ -221,6 +221,8 @@ def test_the_range_tool_brackets_the_transition_of_the_plans_the_floor_asks_for(
     assert len(requests) == info["requests_kept"] == 80 and info["requests_seen"] == 160
     again, _ = tr.record(floor, 12, point, warmup_s=120.0, every=2, samples=80)
     assert again == requests  # deterministic from the seed
+    on_edge = [r for r in requests if r.boundary_mask()[r.occupancy.index(r.target_pod)]]
+    assert 0 < len(on_edge) < len(requests)  # also the targets the simulator lifts without asking
     plans = tr.replan(requests, grid)
     measured = tr.curves(plans, grid)
     share = measured["share_with_dig"]
@@ -231,7 +233,8 @@ def test_the_range_tool_brackets_the_transition_of_the_plans_the_floor_asks_for(
     assert 0.0 <= lower < upper < grid[-1]
     for b in r["significant_switch_points"]:
         assert lower <= b < upper
-    assert lower + half >= r["switch_first"] - 1e-9 and upper - half <= r["switch_last"] + 1e-9
+    # the bounds are rounded to 6 decimals
+    assert lower + half >= r["switch_first"] - 1e-6 and upper - half <= r["switch_last"] + 1e-6
     for curve in tr.RULE_CURVES:  # what switches outside the range is each under 5 % of the switch
         assert all(part < tr.SIGNIFICANT for g, part in tr.switch_points(grid, measured[curve])
                    if not lower <= g < upper)
