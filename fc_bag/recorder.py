@@ -6,7 +6,7 @@
 Messages are taken serialized (``raw=True``) and written as received. The log
 time is the node clock at reception (sim time with ``--use-sim-time``, wall
 time otherwise); the publish time is the publisher's source timestamp.
-SIGINT and SIGTERM close the bag (footer, summary, final metadata.yaml);
+SIGINT and SIGTERM close the bag (messages already received first, then footer, summary, final metadata.yaml);
 after SIGKILL at most ``flush_period_s`` (1 s) of messages is lost and
 ``fc-bag recover`` rebuilds the rest. When the bag can no longer be written
 (a full disk above all) recording stops: the file is cut back to its last
@@ -234,10 +234,21 @@ def _record(node, executor, writer, topics, should_stop):
         Recorder(node, writer, topics)
         while not should_stop():
             executor.spin_once(timeout_sec=0.1)
+        _drain(executor, writer)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         writer.close()
+
+
+def _drain(executor, writer, max_spins: int = 10_000) -> None:
+    """Write what has arrived but was not taken yet (a run's last messages, when the
+    stop comes right after them): spin without waiting until a spin writes nothing."""
+    for _ in range(max_spins):
+        count = writer.message_count
+        executor.spin_once(timeout_sec=0.0)
+        if writer.message_count == count:
+            return
 
 
 def main(argv=None):

@@ -50,6 +50,7 @@ from fc_harness.study import (
     run_all,
     save_results,
 )
+from fc_sim_node.config import RQ4_WINDOW_S
 from fc_sim_node.simulation import rq4_events
 
 WARMUP_S = 600.0  # throughput is counted from here (the tuners' warm-up)
@@ -276,7 +277,13 @@ def _check(a: argparse.Namespace) -> tuple[list[Scenario], list[str]]:
     if a.seeds > SWEEP_SEED_OFFSET:
         raise ValueError(f"--seeds must be <= {SWEEP_SEED_OFFSET}: the sweep seeds start at seed0 + "
                          f"{SWEEP_SEED_OFFSET}, disjoint from the evaluation seeds")
-    return select(a.scenarios, scenarios()), methods_run(a.methods)
+    chosen = select(a.scenarios, scenarios())
+    need_s = RQ4_WINDOW_S[1] + 3600.0
+    if any(sc.floor.logout for sc in chosen) and a.hours * 3600.0 < need_s:
+        raise ValueError(f"--hours must be >= {need_s / 3600.0:.2f} for rq4: its logout falls at "
+                         f"{RQ4_WINDOW_S[0] / 60:g}-{RQ4_WINDOW_S[1] / 60:g} min and the recovery is measured over "
+                         "a trailing hour after it; run longer or leave rq4 out (--scenarios)")
+    return chosen, methods_run(a.methods)
 
 
 def sweep(a: argparse.Namespace, out: Path, floors: Iterable[Floor]) -> dict[str, dict]:

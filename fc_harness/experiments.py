@@ -58,6 +58,7 @@ from fc_harness.study import (
     save_results,
 )
 from fc_harness.summary import write_summary
+from fc_sim_node.config import RQ4_WINDOW_S
 from fc_sim_node.floor import FloorError
 
 
@@ -364,6 +365,9 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.hours <= 0 or a.seeds < 1:
         ap.error("--hours must be > 0 and --seeds >= 1")
+    if a.experiment == "rq4" and a.hours * 3600.0 <= RQ4_WINDOW_S[1]:
+        ap.error(f"rq4: --hours must be > {RQ4_WINDOW_S[1] / 3600.0:.2f}: the logout falls at a time drawn "
+                 f"in {RQ4_WINDOW_S[0] / 60:g}-{RQ4_WINDOW_S[1] / 60:g} min, which a shorter run may never reach")
     runner.use_arguments(ap, a)
     try:
         a.sim = parse_sim_overrides(a.sim, floor_of(a.map or "MAP1"))

@@ -102,15 +102,21 @@ class NodeProcess:
     def returncode(self) -> int | None:
         return None if self.proc is None else self.proc.poll()
 
-    def stop(self, timeout_s: float = 10.0) -> int | None:
+    def interrupt(self) -> None:
         """SIGINT, and SIGCONT so that a stopped (SIGSTOP) node can take it, as
-        systemd does; then SIGKILL of its whole process group after
-        ``timeout_s`` (a hung node, or one that ignores SIGINT); returns the exit code."""
+        systemd does; nothing if it has exited."""
         if self.proc is None or self.proc.poll() is not None:
-            return self.returncode()
+            return
         self.proc.send_signal(signal.SIGINT)
         with contextlib.suppress(ProcessLookupError):
             os.killpg(self.proc.pid, signal.SIGCONT)
+
+    def stop(self, timeout_s: float = 10.0) -> int | None:
+        """:meth:`interrupt`, then SIGKILL of its whole process group after
+        ``timeout_s`` (a hung node, or one that ignores SIGINT); returns the exit code."""
+        if self.proc is None or self.proc.poll() is not None:
+            return self.returncode()
+        self.interrupt()
         try:
             return self.proc.wait(timeout_s)
         except subprocess.TimeoutExpired:
@@ -154,7 +160,7 @@ class Respawn:
 
 
 class Graph:
-    """The processes of one run, started in order and stopped in reverse.
+    """The processes of one run, started in order and stopped (:meth:`stop`) the first last.
 
     ``respawn`` maps node names to their :class:`Respawn` policy; a node
     without one ends the run when it exits."""
@@ -196,7 +202,13 @@ class Graph:
             node.start(self.env, self.log_dir)
 
     def stop(self) -> dict[str, int | None]:
-        return {node.name: node.stop() for node in reversed(self.nodes)}
+        """Stop every node but the first together, then the first (the recorder,
+        which so records the others' last messages); returns their exit codes."""
+        first, rest = self.nodes[:1], self.nodes[:0:-1]
+        for node in rest:
+            node.interrupt()
+        codes = {node.name: node.stop() for node in rest}
+        return {**codes, **{node.name: node.stop() for node in first}}
 
     def wait_for(self, name: str, timeout_s: float) -> int | None:
         node = next(n for n in self.nodes if n.name == name)

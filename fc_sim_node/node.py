@@ -45,6 +45,7 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -107,6 +108,8 @@ PARAMS = (
 
 CLOCK_HOLD_S = 0.5
 """Wall seconds between /clock messages while sim time holds at a sync point."""
+END_ACK_S = 1.0
+"""Wall seconds the simulator waits at its end for the readers of its summary to acknowledge it."""
 
 
 class RunError(Exception):
@@ -472,15 +475,13 @@ class SimNode(Node):
         self._summary_pub.publish(String(data=json.dumps(summary, default=str)))
         done = summary.get("completed")
         self.get_logger().info(f"run finished at t={self.sim.now:g} s: {done} retrievals")
-        # Give subscribers (recorder, harness) a moment to take the last messages; first wait
-        # (bounded) for as many readers of the summary as the run had and for hold to clear:
-        # a recorder respawned just now may not have subscribed yet, and the summary and the
-        # windows' history die with this process.
+        # The summary and the windows' history die with this process: first wait (bounded)
+        # for as many readers of the summary as the run had and for hold to clear (a recorder
+        # respawned just now may not have subscribed yet), then until every reader of the
+        # summary has acknowledged it (at most END_ACK_S): the last windows went out before it.
         self._spin_until(lambda: self._summary_pub.get_subscription_count() >= self._summary_readers
                          and not self._p["hold"], p["startup_timeout_s"])
-        linger_end = time.monotonic() + 1.0
-        while time.monotonic() < linger_end and self.context.ok():
-            self._executor.spin_once(timeout_sec=0.05)
+        self._summary_pub.wait_for_all_acked(Duration(seconds=END_ACK_S))
 
 
 def _spin(node: SimNode) -> None:

@@ -118,6 +118,15 @@ def test_scenarios_are_selected_by_name_or_group_and_references_always_run():
     assert {s.floor.key for s in every if s.group in ("table1", "rq4")} == {"MAP2_r1600", "MAP2_r1600_logout"}
 
 
+def test_runs_too_short_for_the_logout_are_refused(tmp_path, capsys):
+    # the logout is drawn in 150-250 min: a 4 h run may end before it (then rq4 is a plain run)
+    with pytest.raises(SystemExit, match="--hours must be >= 5.17 for rq4"):
+        experiments.main(["tuners", "--out", str(tmp_path), "--hours", "4", "--scenarios", "rq3,rq4"])
+    with pytest.raises(SystemExit) as exit_:
+        experiments.main(["rq4", "--out", str(tmp_path), "--hours", "4"])
+    assert exit_.value.code == 2 and "rq4: --hours must be > 4.17" in capsys.readouterr().err
+
+
 def test_transfer_starts_at_the_reference_oracle_clipped_into_the_test_map():
     sc = next(s for s in cmp.scenarios() if s.name == "transfer_MAP1_N1_r300")
     assert cmp.start_values(sc, {"MAP1_r300": (0.75, 4.0)}) == (1.375, 4.0)  # MAP1_N1 gamma [1.375, 7.625]
