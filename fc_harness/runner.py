@@ -1,7 +1,8 @@
 """Run a study's runs as Ray tasks: bounded concurrency, saved as they end, resumable.
 
 The one way the experiments (:func:`fc_harness.study.run_all`) and the
-sweeps run their runs. Each :class:`Job` is one Ray task
+sweeps run their runs (:func:`map_tasks`: the same for calls too fine to save
+one by one, the range tool's replanning). Each :class:`Job` is one Ray task
 (``num_cpus=1``, no retries) calling ``job.fn(*job.args)`` on a worker; the
 driver keeps at most ``jobs`` tasks in flight, submitting the next as one
 ends (``ray.wait``), and writes each result to ``job.path`` as soon as it
@@ -165,6 +166,30 @@ def run_jobs(jobs: Sequence[Job], concurrency: int, describe: Callable[[dict], s
     if todo:
         _run(todo, connect(concurrency), results, describe)
     return {job.name: results[job.name] for job in jobs}
+
+
+def map_tasks(fn: Callable[..., Any], items: Sequence[tuple], jobs: int) -> list:
+    """``[fn(*args) for args in items]``, each call a Ray task, at most ``jobs`` in flight;
+    for work too fine to save call by call (nothing is saved, a rerun does it all again).
+    Ray as :func:`run_jobs` starts it; a call that raises raises here (RayTaskError, naming
+    it), the others cancelled, as on Ctrl-C."""
+    ray = _ray()
+    concurrency = connect(jobs)
+    queue = list(reversed(list(enumerate(items))))  # the next call last
+    pending: dict[Any, int] = {}  # ObjectRef -> its index in items
+    results: list = [None] * len(items)
+    try:
+        while queue or pending:
+            while queue and len(pending) < concurrency:
+                i, args = queue.pop()
+                pending[_task().remote(fn, args)] = i
+            [ref], _ = ray.wait(list(pending), num_returns=1)
+            results[pending.pop(ref)] = ray.get(ref)[0]
+    except BaseException:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        raise
+    return results
 
 
 def _run(todo: list[Job], concurrency: int, results: dict[str, dict], describe: Callable[[dict], str]) -> None:

@@ -35,6 +35,10 @@ rounded down to 0.1 (all stations' outstanding requests then equal the fleet:
 above it a larger limit only lengthens queues, as no robot is left to serve
 the extra requests).
 
+The recordings and the replanning (in chunks) run as Ray tasks, ``--jobs``
+at a time, on a local Ray or the cluster of ``--address``
+(:func:`fc_harness.runner.map_tasks`); the result is the same as in one process.
+
 Writes ``<out>/<map>_ranges.json`` (curves, rule, ranges, the command) and
 ``<out>/<map>_ranges.png`` (the curves against gamma, the range shaded), and
 prints the ``tuning:`` line for the map YAML.
@@ -50,12 +54,12 @@ import shlex
 import sys
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 from fc_digout.plan import CostWeights, DigoutRequest, Plan, PlanStatus
+from fc_harness import runner
 from fc_harness.inprocess import parse_sim_overrides, sim_config
 from fc_sim_node.floor import Floor, FloorError, load_floor
 from fc_sim_node.simulation import Simulation
@@ -141,14 +145,20 @@ def _replan_one(args: tuple[DigoutRequest, tuple[float, ...]]) -> list[Counts]:
     return out
 
 
-def replan(requests: Sequence[DigoutRequest], grid: Sequence[float], jobs: int = 1) -> list[list[Counts]]:
+def _replan_chunk(requests: Sequence[DigoutRequest], grid: tuple[float, ...]) -> list[list[Counts]]:
+    return [_replan_one((r, grid)) for r in requests]
+
+
+def replan(requests: Sequence[DigoutRequest], grid: Sequence[float], jobs: int | None = None) -> list[list[Counts]]:
     """Per request, per grid gamma: the counts of its plan (A*, alpha = beta = 1,
-    default budgets). ``jobs`` processes when > 1; the result is the same."""
-    work = [(r, tuple(grid)) for r in requests]
-    if jobs > 1 and len(work) > 1:
-        with ProcessPoolExecutor(jobs) as pool:
-            return list(pool.map(_replan_one, work, chunksize=max(1, len(work) // (8 * jobs))))
-    return [_replan_one(w) for w in work]
+    default budgets). In this process when ``jobs`` is None, else as Ray tasks
+    (:func:`fc_harness.runner.map_tasks`, chunks of requests, ``jobs`` at a
+    time); the result is the same."""
+    if jobs is None:
+        return _replan_chunk(requests, tuple(grid))
+    size = max(1, math.ceil(len(requests) / (8 * jobs)))
+    chunks = [(requests[i:i + size], tuple(grid)) for i in range(0, len(requests), size)]
+    return [counts for chunk in runner.map_tasks(_replan_chunk, chunks, jobs) for counts in chunk]
 
 
 def curves(plans: Sequence[Sequence[Counts]], grid: Sequence[float]) -> dict[str, list[float]]:
@@ -263,18 +273,21 @@ def parse_grid(text: str) -> list[float]:
     return grid
 
 
+def _record_point(floor: Floor, robots: int, point: OperatingPoint, warmup_s: float, every: int, samples: int,
+                  max_s: float, sim: dict | None) -> tuple[list[DigoutRequest], dict]:
+    return record(floor, robots, point, warmup_s=warmup_s, every=every, samples=samples, max_s=max_s, sim=sim)
+
+
 def measure(floor: Floor, robots: int, points: Sequence[OperatingPoint], grid: Sequence[float], *,
             warmup_s: float = 600.0, every: int = 5, samples: int = 500, max_s: float = 8 * 3600.0,
-            sim: dict | None = None, jobs: int = 1) -> dict[str, Any]:
+            sim: dict | None = None, jobs: int | None = None) -> dict[str, Any]:
     """Record at every operating point, pool, replan over ``grid``, apply the rule.
-    Returns the JSON document the command writes."""
+    Returns the JSON document the command writes. With ``jobs``, each recording
+    and each chunk of replanning is a Ray task (:func:`replan`), else all runs here."""
     t0 = time.monotonic()
-    requests, recorded = [], []
-    for point in points:
-        kept, info = record(floor, robots, point, warmup_s=warmup_s, every=every, samples=samples, max_s=max_s,
-                            sim=sim)
-        requests += kept
-        recorded.append(info)
+    work = [(floor, robots, point, warmup_s, every, samples, max_s, sim) for point in points]
+    done = [_record_point(*w) for w in work] if jobs is None else runner.map_tasks(_record_point, work, jobs)
+    requests, recorded = [r for kept, _ in done for r in kept], [info for _, info in done]
     t_record = time.monotonic() - t0
     plans = replan(requests, grid, jobs)
     measured = curves(plans, grid)
@@ -346,9 +359,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--grid", default="0:20:0.25", help="gammas: START:STOP:STEP or a list")
     ap.add_argument("--sim", action="append", default=[], metavar="KEY=VALUE",
                     help="SimConfig field for the recording runs (repeatable), e.g. --sim window_s=30")
-    ap.add_argument("--jobs", type=int, default=1, help="processes replanning")
+    runner.add_arguments(ap, jobs=2)
     ap.add_argument("--out", type=Path, default=Path("docs/ranges"))
     a = ap.parse_args(argv)
+    runner.use_arguments(ap, a)
     try:
         floor = load_floor(a.map)
         sim = parse_sim_overrides(a.sim, floor)

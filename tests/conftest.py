@@ -13,6 +13,19 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["PYTHONSAFEPATH"] = "1"
 
 
+@pytest.fixture(scope="module")
+def local_ray():
+    """The runner's own local start of Ray (2 CPUs), shut down after the module."""
+    ray = pytest.importorskip("ray")
+    from fc_harness import runner
+
+    assert not ray.is_initialized()
+    os.environ.pop("RAY_ADDRESS", None)
+    assert runner.connect(2) == 2
+    yield
+    ray.shutdown()
+
+
 @pytest.fixture
 def rclpy_context():
     """An initialised rclpy context of its own, shut down after the test."""

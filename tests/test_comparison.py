@@ -3,7 +3,6 @@
 
 import json
 import math
-import os
 
 import pytest
 
@@ -137,18 +136,6 @@ def test_transfer_starts_at_the_reference_oracle_clipped_into_the_test_map():
 
 
 # --- one tiny study ----------------------------------------------------------
-@pytest.fixture(scope="module")
-def local_ray():
-    ray = pytest.importorskip("ray")
-    from fc_harness import runner
-
-    assert not ray.is_initialized()
-    os.environ.pop("RAY_ADDRESS", None)
-    runner.connect(2)
-    yield
-    ray.shutdown()
-
-
 def test_a_tiny_study_writes_its_table_and_plots_and_a_rerun_runs_nothing(tmp_path, local_ray, capsys):
     argv = ["tuners", "--out", str(tmp_path), "--scenarios", "rq3_rho2", "--methods", "esc,fixed", "--hours",
             "0.25", "--seeds", "2", "--grid", "2", "--sweep-seeds", "1", "--jobs", "1"]

@@ -19,14 +19,7 @@ from fc_harness.inprocess import RunSpec, run
 ray = pytest.importorskip("ray")
 
 
-@pytest.fixture(scope="module", autouse=True)
-def local_ray():
-    """The runner's own local start (2 CPUs), shut down after the module."""
-    assert not ray.is_initialized()
-    os.environ.pop("RAY_ADDRESS", None)
-    assert runner.connect(2) == 2
-    yield
-    ray.shutdown()
+pytestmark = pytest.mark.usefixtures("local_ray")  # conftest: one local Ray for the module
 
 
 @pytest.fixture(scope="module")

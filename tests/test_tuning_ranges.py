@@ -240,15 +240,19 @@ def test_the_range_tool_brackets_the_transition_of_the_plans_the_floor_asks_for(
                    if not lower <= g < upper)
 
 
-def test_the_range_tool_writes_json_and_a_plot(tmp_path):
+def test_the_range_tool_writes_json_and_a_plot(tmp_path, local_ray):
     path = tmp_path / "small5.yaml"
     path.write_text(yaml.safe_dump(SMALL5))
     out = tmp_path / "ranges"
-    assert tr.main(["--map", str(path), "--rho", "2", "--seed", "3", "--warmup-min", "2", "--every", "2",
-                    "--samples", "40", "--grid", "0:8:1", "--out", str(out)]) == 0
+    assert tr.main(["--map", str(path), "--rho", "2,3", "--seed", "3", "--warmup-min", "2", "--every", "2",
+                    "--samples", "20", "--grid", "0:8:1", "--out", str(out)]) == 0
     result = json.loads((out / "small5_ranges.json").read_text())
+    # the recordings and the replanning ran as Ray tasks: the same as in this process
+    here = tr.measure(load_floor(str(path)), 12, [tr.OperatingPoint(rho=r, gamma=2.0, seed=3) for r in (2.0, 3.0)],
+                      [float(g) for g in range(9)], warmup_s=120.0, every=2, samples=20)
+    assert result["curves"] == here["curves"] and result["points"] == here["points"]
     assert result["requests"] == 40 and result["grid"] == [float(g) for g in range(9)]
     assert result["tuning"]["rho"] == [1.0, 3.0]  # 2 / nominal 2; 12 robots / (2 stations x 2)
     assert result["tuning"]["gamma"][0] < result["tuning"]["gamma"][1]
-    assert "--samples 40" in result["command"]
+    assert "--samples 20" in result["command"]
     assert (out / "small5_ranges.png").stat().st_size > 0
