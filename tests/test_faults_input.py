@@ -338,7 +338,7 @@ def test_an_unknown_parameter_is_a_startup_error_naming_close_matches(module, ar
 def test_an_unknown_name_with_no_close_match_lists_the_declared_ones_and_bad_syntax_is_one_line():
     code, err = _start("planner_node.node", "-p", "nosuch:=1")
     assert code == 2 and err.strip() == (
-        "planner_node: unknown parameter nosuch; planner_node declares alpha, beta, gamma, max_expansions, "
+        "planner_node: unknown parameter nosuch; planner_node declares alpha, beta, gamma, max_expansions, max_lifted, "
         "service_name, start_type_description_service, time_budget_ms, use_sim_time")
     code, err = _start("planner_node.node", "-p", "gamma:=[1,")
     assert code == 2 and "Traceback" not in err
