@@ -241,13 +241,16 @@ def _record(node, executor, writer, topics, should_stop):
         writer.close()
 
 
-def _drain(executor, writer, max_spins: int = 10_000) -> None:
+def _drain(executor, writer, idle_spins: int = 8, max_spins: int = 10_000) -> None:
     """Write what has arrived but was not taken yet (a run's last messages, when the
-    stop comes right after them): spin without waiting until a spin writes nothing."""
+    stop comes right after them): spin without waiting until ``idle_spins`` spins in a
+    row write nothing (a spin may run one of the node's timers instead of a message)."""
+    idle = 0
     for _ in range(max_spins):
         count = writer.message_count
         executor.spin_once(timeout_sec=0.0)
-        if writer.message_count == count:
+        idle = idle + 1 if writer.message_count == count else 0
+        if idle >= idle_spins:
             return
 
 

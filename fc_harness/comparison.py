@@ -40,6 +40,7 @@ from esc_tuner_node.tuners import METHODS
 from fc_harness.inprocess import RunSpec
 from fc_harness.study import (
     applied_mean,
+    check_rq4_hours,
     gain_pct,
     gamma_at,
     map_range,
@@ -50,7 +51,6 @@ from fc_harness.study import (
     run_all,
     save_results,
 )
-from fc_sim_node.config import RQ4_WINDOW_S
 from fc_sim_node.simulation import rq4_events
 
 WARMUP_S = 600.0  # throughput is counted from here (the tuners' warm-up)
@@ -278,11 +278,8 @@ def _check(a: argparse.Namespace) -> tuple[list[Scenario], list[str]]:
         raise ValueError(f"--seeds must be <= {SWEEP_SEED_OFFSET}: the sweep seeds start at seed0 + "
                          f"{SWEEP_SEED_OFFSET}, disjoint from the evaluation seeds")
     chosen = select(a.scenarios, scenarios())
-    need_s = RQ4_WINDOW_S[1] + 3600.0
-    if any(sc.floor.logout for sc in chosen) and a.hours * 3600.0 < need_s:
-        raise ValueError(f"--hours must be >= {need_s / 3600.0:.2f} for rq4: its logout falls at "
-                         f"{RQ4_WINDOW_S[0] / 60:g}-{RQ4_WINDOW_S[1] / 60:g} min and the recovery is measured over "
-                         "a trailing hour after it; run longer or leave rq4 out (--scenarios)")
+    if any(sc.floor.logout for sc in chosen):
+        check_rq4_hours(a.hours)
     return chosen, methods_run(a.methods)
 
 

@@ -46,6 +46,7 @@ from fc_harness import comparison, runner
 from fc_harness.inprocess import RunSpec, parse_esc_overrides, parse_sim_overrides
 from fc_harness.study import (
     applied_mean,
+    check_rq4_hours,
     floor_of,
     gain_pct,
     gamma_at,
@@ -58,7 +59,6 @@ from fc_harness.study import (
     save_results,
 )
 from fc_harness.summary import write_summary
-from fc_sim_node.config import RQ4_WINDOW_S
 from fc_sim_node.floor import FloorError
 
 
@@ -365,11 +365,10 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.hours <= 0 or a.seeds < 1:
         ap.error("--hours must be > 0 and --seeds >= 1")
-    if a.experiment == "rq4" and a.hours * 3600.0 <= RQ4_WINDOW_S[1]:
-        ap.error(f"rq4: --hours must be > {RQ4_WINDOW_S[1] / 3600.0:.2f}: the logout falls at a time drawn "
-                 f"in {RQ4_WINDOW_S[0] / 60:g}-{RQ4_WINDOW_S[1] / 60:g} min, which a shorter run may never reach")
     runner.use_arguments(ap, a)
     try:
+        if a.experiment == "rq4":
+            check_rq4_hours(a.hours)
         a.sim = parse_sim_overrides(a.sim, floor_of(a.map or "MAP1"))
         a.esc = parse_esc_overrides(a.esc)
     except (FloorError, ValueError) as err:

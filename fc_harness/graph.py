@@ -112,11 +112,15 @@ class NodeProcess:
             os.killpg(self.proc.pid, signal.SIGCONT)
 
     def stop(self, timeout_s: float = 10.0) -> int | None:
-        """:meth:`interrupt`, then SIGKILL of its whole process group after
-        ``timeout_s`` (a hung node, or one that ignores SIGINT); returns the exit code."""
+        """:meth:`interrupt`, then :meth:`wait`; returns the exit code."""
+        self.interrupt()
+        return self.wait(timeout_s)
+
+    def wait(self, timeout_s: float = 10.0) -> int | None:
+        """Wait for the exit; SIGKILL of its whole process group after ``timeout_s``
+        (a hung node, or one that ignores SIGINT); returns the exit code."""
         if self.proc is None or self.proc.poll() is not None:
             return self.returncode()
-        self.interrupt()
         try:
             return self.proc.wait(timeout_s)
         except subprocess.TimeoutExpired:
@@ -207,7 +211,7 @@ class Graph:
         first, rest = self.nodes[:1], self.nodes[:0:-1]
         for node in rest:
             node.interrupt()
-        codes = {node.name: node.stop() for node in rest}
+        codes = {node.name: node.wait() for node in rest}
         return {**codes, **{node.name: node.stop() for node in first}}
 
     def wait_for(self, name: str, timeout_s: float) -> int | None:

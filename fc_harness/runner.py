@@ -1,8 +1,8 @@
 """Run a study's runs as Ray tasks: bounded concurrency, saved as they end, resumable.
 
 The one way the experiments (:func:`fc_harness.study.run_all`) and the
-sweeps run their runs (:func:`map_tasks`: the same for calls too fine to save
-one by one, the range tool's replanning). Each :class:`Job` is one Ray task
+sweeps run their runs (:func:`map_tasks`: Ray tasks for calls too fine to save
+one by one, the range tool's recordings and replanning). Each :class:`Job` is one Ray task
 (``num_cpus=1``, no retries) calling ``job.fn(*job.args)`` on a worker; the
 driver keeps at most ``jobs`` tasks in flight, submitting the next as one
 ends (``ray.wait``), and writes each result to ``job.path`` as soon as it
@@ -169,10 +169,14 @@ def run_jobs(jobs: Sequence[Job], concurrency: int, describe: Callable[[dict], s
 
 
 def map_tasks(fn: Callable[..., Any], items: Sequence[tuple], jobs: int) -> list:
-    """``[fn(*args) for args in items]``, each call a Ray task, at most ``jobs`` in flight;
-    for work too fine to save call by call (nothing is saved, a rerun does it all again).
-    Ray as :func:`run_jobs` starts it; a call that raises raises here (RayTaskError, naming
-    it), the others cancelled, as on Ctrl-C."""
+    """``[fn(*args) for args in items]``, each call a Ray task, at most ``jobs`` in flight,
+    the results in the order of ``items``; for work too fine to save call by call (nothing
+    is saved: a rerun does it all again). Ray as :func:`run_jobs` starts it (not at all for
+    no items). Unlike :func:`run_jobs`, the first call that raises ends it all: the calls in
+    flight are cancelled and its error (a RayTaskError carrying the call's traceback) is
+    raised, as is KeyboardInterrupt on Ctrl-C; Ray is left running."""
+    if not items:
+        return []
     ray = _ray()
     concurrency = connect(jobs)
     queue = list(reversed(list(enumerate(items))))  # the next call last

@@ -17,7 +17,20 @@ from esc_tuner_node.esc import EscSettings
 from esc_tuner_node.throughput import interval_throughput
 from fc_harness import runner
 from fc_harness.inprocess import MODEL_VERSION, RunSpec, run
+from fc_sim_node.config import RQ4_WINDOW_S
 from fc_sim_node.floor import Floor, load_floor
+
+RQ4_MIN_HOURS = (RQ4_WINDOW_S[1] + 3600.0) / 3600.0
+"""The shortest RQ4 run: the logout falls at a time drawn in 150-250 min, and
+rho after it and the recovery are measured over an hour after it."""
+
+
+def check_rq4_hours(hours: float) -> None:
+    """ValueError unless a run of ``hours`` has a full hour after the latest logout time."""
+    if hours < RQ4_MIN_HOURS:
+        raise ValueError(f"rq4: --hours must be >= {RQ4_MIN_HOURS:.2f}: the logout falls at a time drawn in "
+                         f"{RQ4_WINDOW_S[0] / 60:g}-{RQ4_WINDOW_S[1] / 60:g} min, and rho after it and the "
+                         "recovery are measured over an hour after it")
 
 
 @cache

@@ -36,8 +36,10 @@ above it a larger limit only lengthens queues, as no robot is left to serve
 the extra requests).
 
 The recordings and the replanning (in chunks) run as Ray tasks, ``--jobs``
-at a time, on a local Ray or the cluster of ``--address``
-(:func:`fc_harness.runner.map_tasks`); the result is the same as in one process.
+at a time (``--jobs 1`` too), on a local Ray or the cluster of ``--address``
+(:func:`fc_harness.runner.map_tasks`); the result is the same as in one
+process (:func:`measure` without ``jobs``). Nothing is saved on the way: an
+interrupted command (Ctrl-C: exit 130) starts again from the beginning.
 
 Writes ``<out>/<map>_ranges.json`` (curves, rule, ranges, the command) and
 ``<out>/<map>_ranges.png`` (the curves against gamma, the range shaded), and
@@ -55,6 +57,7 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -132,10 +135,9 @@ def record(floor: Floor, robots: int, point: OperatingPoint, *, warmup_s: float 
     return planner.requests, info
 
 
-def _replan_one(args: tuple[DigoutRequest, tuple[float, ...]]) -> list[Counts]:
+def _replan_one(request: DigoutRequest, grid: Sequence[float]) -> list[Counts]:
     from planner_node.search import plan_digout
 
-    request, grid = args
     out = []
     for gamma in grid:
         plan = plan_digout(request, CostWeights(alpha=1.0, beta=1.0, gamma=gamma))
@@ -146,7 +148,7 @@ def _replan_one(args: tuple[DigoutRequest, tuple[float, ...]]) -> list[Counts]:
 
 
 def _replan_chunk(requests: Sequence[DigoutRequest], grid: tuple[float, ...]) -> list[list[Counts]]:
-    return [_replan_one((r, grid)) for r in requests]
+    return [_replan_one(r, grid) for r in requests]
 
 
 def replan(requests: Sequence[DigoutRequest], grid: Sequence[float], jobs: int | None = None) -> list[list[Counts]]:
@@ -273,20 +275,17 @@ def parse_grid(text: str) -> list[float]:
     return grid
 
 
-def _record_point(floor: Floor, robots: int, point: OperatingPoint, warmup_s: float, every: int, samples: int,
-                  max_s: float, sim: dict | None) -> tuple[list[DigoutRequest], dict]:
-    return record(floor, robots, point, warmup_s=warmup_s, every=every, samples=samples, max_s=max_s, sim=sim)
-
-
 def measure(floor: Floor, robots: int, points: Sequence[OperatingPoint], grid: Sequence[float], *,
             warmup_s: float = 600.0, every: int = 5, samples: int = 500, max_s: float = 8 * 3600.0,
             sim: dict | None = None, jobs: int | None = None) -> dict[str, Any]:
     """Record at every operating point, pool, replan over ``grid``, apply the rule.
     Returns the JSON document the command writes. With ``jobs``, each recording
-    and each chunk of replanning is a Ray task (:func:`replan`), else all runs here."""
+    and each chunk of replanning is a Ray task (:func:`replan`; ``wall_s.record``
+    then includes Ray's start), else all runs here."""
     t0 = time.monotonic()
-    work = [(floor, robots, point, warmup_s, every, samples, max_s, sim) for point in points]
-    done = [_record_point(*w) for w in work] if jobs is None else runner.map_tasks(_record_point, work, jobs)
+    at = partial(record, warmup_s=warmup_s, every=every, samples=samples, max_s=max_s, sim=sim)
+    work = [(floor, robots, point) for point in points]
+    done = [at(*w) for w in work] if jobs is None else runner.map_tasks(at, work, jobs)
     requests, recorded = [r for kept, _ in done for r in kept], [info for _, info in done]
     t_record = time.monotonic() - t0
     plans = replan(requests, grid, jobs)
@@ -380,6 +379,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as err:
         print(f"tuning_ranges: error: {err}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("tuning_ranges: interrupted; nothing written", file=sys.stderr)
+        return 130
     doc["command"] = "python -m fc_harness.tuning_ranges " + shlex.join(argv if argv is not None else sys.argv[1:])
     a.out.mkdir(parents=True, exist_ok=True)
     stem = Path(a.map).stem if a.map.endswith((".yaml", ".yml")) else a.map

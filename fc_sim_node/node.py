@@ -478,10 +478,14 @@ class SimNode(Node):
         # The summary and the windows' history die with this process: first wait (bounded)
         # for as many readers of the summary as the run had and for hold to clear (a recorder
         # respawned just now may not have subscribed yet), then until every reader of the
-        # summary has acknowledged it (at most END_ACK_S): the last windows went out before it.
+        # summary has acknowledged it (at most END_ACK_S). The last windows were sent before
+        # it to the same readers; their own acknowledgements come with DDS's periodic
+        # heartbeat (measured: 0.3 to over 1 s, against under 2 ms for the summary's).
         self._spin_until(lambda: self._summary_pub.get_subscription_count() >= self._summary_readers
                          and not self._p["hold"], p["startup_timeout_s"])
-        self._summary_pub.wait_for_all_acked(Duration(seconds=END_ACK_S))
+        if not self._summary_pub.wait_for_all_acked(Duration(seconds=END_ACK_S)):
+            self.get_logger().warning(f"a reader of /sim_summary did not acknowledge it within {END_ACK_S:g} s "
+                                      "(a reader that died, still matched until its lease ends?)")
 
 
 def _spin(node: SimNode) -> None:

@@ -119,11 +119,13 @@ def test_scenarios_are_selected_by_name_or_group_and_references_always_run():
 
 def test_runs_too_short_for_the_logout_are_refused(tmp_path, capsys):
     # the logout is drawn in 150-250 min: a 4 h run may end before it (then rq4 is a plain run)
-    with pytest.raises(SystemExit, match="--hours must be >= 5.17 for rq4"):
-        experiments.main(["tuners", "--out", str(tmp_path), "--hours", "4", "--scenarios", "rq3,rq4"])
+    # (and rho after it and the recovery need an hour after it)
+    with pytest.raises(SystemExit, match="rq4: --hours must be >= 5.17"):
+        experiments.main(["tuners", "--out", str(tmp_path), "--hours", "5", "--scenarios", "rq3,rq4"])
     with pytest.raises(SystemExit) as exit_:
-        experiments.main(["rq4", "--out", str(tmp_path), "--hours", "4"])
-    assert exit_.value.code == 2 and "rq4: --hours must be > 4.17" in capsys.readouterr().err
+        experiments.main(["rq4", "--out", str(tmp_path), "--hours", "5"])
+    assert exit_.value.code == 2 and "rq4: --hours must be >= 5.17" in capsys.readouterr().err
+    study.check_rq4_hours(5.17)
 
 
 def test_transfer_starts_at_the_reference_oracle_clipped_into_the_test_map():

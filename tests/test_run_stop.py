@@ -46,3 +46,43 @@ def test_a_stop_signal_during_a_normal_stop_is_raised_after_it():
     graph.nodes[1].returncode = lambda: 0  # the simulator has finished
     with pytest.raises(fc_run.Stopped):
         fc_run.run_graph(graph, 60.0, 30.0)
+
+
+FAKE_NODE = """
+import signal, sys, time
+name, log, ready = sys.argv[1:4]
+interrupts = []
+signal.signal(signal.SIGINT, lambda *_: interrupts.append(time.monotonic()))
+open(ready, "w").close()
+while not interrupts:
+    time.sleep(0.01)
+time.sleep(0.3)  # shutting down: a second SIGINT now would be counted
+with open(log, "a") as f:
+    f.write(f"{name} {len(interrupts)} {interrupts[0]} {time.monotonic()}\\n")
+"""
+
+
+def test_the_graph_stops_every_node_with_one_sigint_and_the_first_after_the_others(tmp_path):
+    import time
+
+    from fc_harness.graph import Graph, NodeProcess
+
+    (tmp_path / "fake_node.py").write_text(FAKE_NODE)
+    log = tmp_path / "stops.txt"
+    names = ["recorder", "planner_node", "fc_sim_node", "esc_tuner_node"]
+    nodes = [NodeProcess(n, "fake_node", extra_args=(n, str(log), str(tmp_path / f"{n}.ready"))) for n in names]
+    graph = Graph(nodes, {**os.environ, "PYTHONPATH": str(tmp_path)}, tmp_path / "logs")
+    graph.start()
+    deadline = time.monotonic() + 60.0
+    while not all((tmp_path / f"{n}.ready").exists() for n in names):
+        assert time.monotonic() < deadline, [node.log_tail() for node in nodes]
+        time.sleep(0.05)
+    t0 = time.monotonic()
+    assert graph.stop() == dict.fromkeys(names, 0)
+    stops = {name: (int(count), float(first), float(end))
+             for name, count, first, end in (line.split() for line in log.read_text().splitlines())}
+    assert {name: count for name, (count, _, _) in stops.items()} == dict.fromkeys(names, 1)
+    others = [stops[n] for n in names[1:]]
+    assert stops["recorder"][1] >= max(end for _, _, end in others)  # interrupted once the others ended
+    assert max(first for _, first, _ in others) < min(end for _, _, end in others)  # the others together
+    assert time.monotonic() - t0 < 0.3 * 4 + 5.0

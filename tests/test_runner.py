@@ -154,3 +154,14 @@ def test_without_ray_the_cluster_extra_is_named(tmp_path, monkeypatch):
     with pytest.raises(SystemExit) as exit_:
         runner.run_jobs([job], 1)
     assert exit_.value.code == "ray is not installed: install the cluster extra: pip install '.[cluster]'"
+
+
+def test_map_tasks_keeps_the_order_of_its_items_and_raises_the_first_failed_call():
+    import time
+
+    # the first call ends last: its result still comes first
+    slow_first = [(0, 0.5), (1, 0.0), (2, 0.1), (3, 0.0)]
+    assert runner.map_tasks(lambda i, delay: (time.sleep(delay), i * i)[1], slow_first, 2) == [0, 1, 4, 9]
+    with pytest.raises(ray.exceptions.RayTaskError, match="ZeroDivisionError"):
+        runner.map_tasks(lambda x: 1 / x, [(1,), (0,), (2,)], 2)
+    assert runner.map_tasks(len, [], 2) == []

@@ -251,6 +251,9 @@ def test_the_range_tool_writes_json_and_a_plot(tmp_path, local_ray):
     here = tr.measure(load_floor(str(path)), 12, [tr.OperatingPoint(rho=r, gamma=2.0, seed=3) for r in (2.0, 3.0)],
                       [float(g) for g in range(9)], warmup_s=120.0, every=2, samples=20)
     assert result["curves"] == here["curves"] and result["points"] == here["points"]
+    requests, _ = tr.record(load_floor(str(path)), 12, tr.OperatingPoint(rho=2.0, gamma=2.0, seed=3),
+                            warmup_s=120.0, every=2, samples=20)
+    assert tr.replan(requests, range(9), jobs=2) == tr.replan(requests, range(9))  # plan by plan, in order
     assert result["requests"] == 40 and result["grid"] == [float(g) for g in range(9)]
     assert result["tuning"]["rho"] == [1.0, 3.0]  # 2 / nominal 2; 12 robots / (2 stations x 2)
     assert result["tuning"]["gamma"][0] < result["tuning"]["gamma"][1]
