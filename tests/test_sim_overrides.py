@@ -10,7 +10,7 @@ from test_floor import GOOD
 
 from esc_tuner_node.esc import EscSettings
 from fc_harness import experiments, study, sweeps
-from fc_harness.inprocess import SIM_SET_BY_HARNESS, RunSpec, parse_sim_overrides, run, sim_config
+from fc_harness.inprocess import MODEL_VERSION, SIM_SET_BY_HARNESS, RunSpec, parse_sim_overrides, run, sim_config
 from fc_sim_node.config import SimConfig
 from fc_sim_node.floor import load_floor
 
@@ -152,7 +152,7 @@ def test_a_saved_run_is_reused_only_for_the_same_settings(tmp_path):
     spec = RunSpec(hours=0.1, seed=2)
     # what run() saves: the resolved spec, with the ranges in use and run facts
     config = {**json.loads(json.dumps(dataclasses.asdict(spec.resolved()))), "wall_s": 1.0, "mode": "in-process",
-              "ranges": {n: list(r) for n, r in spec.tuning_ranges().items()},
+              "model_version": MODEL_VERSION, "ranges": {n: list(r) for n, r in spec.tuning_ranges().items()},
               "esc_settings": json.loads(json.dumps(dataclasses.asdict(EscSettings())))}
     assert study.saved_matches({"config": config}, spec)
     # a tuned run saved under other law defaults (the first-window nominal), or before they were saved
@@ -171,6 +171,7 @@ def test_a_saved_run_is_reused_only_for_the_same_settings(tmp_path):
     assert not study.saved_matches({"config": {**config, "ranges": old}}, spec)
     assert not study.saved_matches({"config": config}, dataclasses.replace(spec, sim={"window_s": 30.0}))
     assert not study.saved_matches(None, spec)
+    assert not study.saved_matches({"config": {**config, "model_version": MODEL_VERSION - 1}}, spec)
 
 
 def test_table_one_adapts_both_parameters_from_rho_3(tmp_path, captured):
