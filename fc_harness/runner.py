@@ -28,7 +28,7 @@ and the others go on. At the end a summary line; then :func:`run_jobs`
 returns every result, or, if any run failed, exits (SystemExit, status 1)
 naming the failed runs: the callers' tables need every run, so none is
 made from part of a study (rerun the same command to run only the failed
-ones). Ctrl-C cancels the outstanding tasks, shuts Ray down and exits
+ones). Ctrl-C shuts Ray down (ending the tasks in flight) and exits
 with status 130, saying how many runs are saved. A result that cannot be
 written (``WriteError``, e.g. a full disk) stops the study the same way
 and is raised.
@@ -172,9 +172,9 @@ def map_tasks(fn: Callable[..., Any], items: Sequence[tuple], jobs: int) -> list
     """``[fn(*args) for args in items]``, each call a Ray task, at most ``jobs`` in flight,
     the results in the order of ``items``; for work too fine to save call by call (nothing
     is saved: a rerun does it all again). Ray as :func:`run_jobs` starts it (not at all for
-    no items). Unlike :func:`run_jobs`, the first call that raises ends it all: the calls in
-    flight are cancelled and its error (a RayTaskError carrying the call's traceback) is
-    raised, as is KeyboardInterrupt on Ctrl-C; Ray is left running."""
+    no items). Unlike :func:`run_jobs`, the first call that raises ends it all: Ray is shut
+    down (which ends the calls in flight) and its error (a RayTaskError carrying the call's
+    traceback) is raised, as is KeyboardInterrupt on Ctrl-C."""
     if not items:
         return []
     ray = _ray()
@@ -190,8 +190,9 @@ def map_tasks(fn: Callable[..., Any], items: Sequence[tuple], jobs: int) -> list
             [ref], _ = ray.wait(list(pending), num_returns=1)
             results[pending.pop(ref)] = ray.get(ref)[0]
     except BaseException:
-        for ref in pending:
-            ray.cancel(ref, force=True)
+        # Not ray.cancel: a cancel racing with the call's end can abort this process on a RAY_CHECK
+        # (seen with Ray 2.61: "Tried to complete task that was not pending"; ray-project/ray#54798).
+        ray.shutdown()
         raise
     return results
 
@@ -235,9 +236,7 @@ def _run(todo: list[Job], concurrency: int, results: dict[str, dict], describe: 
             print(f"[{ended}/{len(todo)}] {job.name}: {note} | done {len(walls)}, running {len(pending)}, "
                   f"failed {len(failed)} | ETA {eta if left else '0m00s'}", flush=True)
     except BaseException as err:
-        for ref in pending:
-            ray.cancel(ref, force=True)
-        ray.shutdown()
+        ray.shutdown()  # ends the runs in flight (see map_tasks: no ray.cancel)
         if isinstance(err, KeyboardInterrupt):
             print(f"interrupted: {len(results)} runs saved ({len(walls)} in this session), {len(todo) - len(walls)} "
                   "not; rerun the same command to resume", file=sys.stderr, flush=True)

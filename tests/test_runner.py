@@ -164,4 +164,6 @@ def test_map_tasks_keeps_the_order_of_its_items_and_raises_the_first_failed_call
     assert runner.map_tasks(lambda i, delay: (time.sleep(delay), i * i)[1], slow_first, 2) == [0, 1, 4, 9]
     with pytest.raises(ray.exceptions.RayTaskError, match="ZeroDivisionError"):
         runner.map_tasks(lambda x: 1 / x, [(1,), (0,), (2,)], 2)
-    assert runner.map_tasks(len, [], 2) == []
+    assert not ray.is_initialized()  # shut down, which ended the calls in flight
+    assert runner.map_tasks(len, [], 2) == [] and not ray.is_initialized()  # nothing to do: no Ray
+    assert runner.connect(2) == 2  # the module's Ray again, for the fixture
