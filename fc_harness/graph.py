@@ -25,9 +25,15 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+DISCOVERY_PROFILE = Path(__file__).with_name("fastdds_discovery.xml")
+"""FastDDS participant profile of a graph's processes: discovery announcements for the
+first 4 s, so that nodes starting one after another find each other at once (the file says why)."""
+PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
+
 
 def isolated_env(domain_id: int | None = None) -> dict[str, str]:
-    """This process's environment on a DDS domain of its own, loopback only.
+    """This process's environment on a DDS domain of its own, loopback only, with
+    :data:`DISCOVERY_PROFILE` unless a FastDDS profile file is set already.
 
     ``domain_id`` None picks one at random in 1..200 (233 and above fail).
     """
@@ -36,6 +42,8 @@ def isolated_env(domain_id: int | None = None) -> dict[str, str]:
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.pop("ROS_LOCALHOST_ONLY", None)
     env["PYTHONUNBUFFERED"] = "1"
+    if not env.get(PROFILE_ENV) and not env.get("FASTDDS_DEFAULT_PROFILES_FILE"):
+        env[PROFILE_ENV] = str(DISCOVERY_PROFILE)
     return env
 
 

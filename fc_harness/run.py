@@ -23,6 +23,7 @@ import argparse
 import contextlib
 import difflib
 import json
+import os
 import shutil
 import signal
 import sys
@@ -31,7 +32,7 @@ import uuid
 from pathlib import Path
 
 from fc_bag.reader import BagError
-from fc_harness.graph import Graph, NodeDied, NodeProcess, Respawn, isolated_env
+from fc_harness.graph import PROFILE_ENV, Graph, NodeDied, NodeProcess, Respawn, isolated_env
 from fc_ros.time import to_s
 
 TOPICS = {
@@ -261,8 +262,6 @@ def graph_on_domain(domain_id: int, wait_s: float = 3.0) -> list[str]:
     of :data:`GRAPH_NODES` and the graph's topics with a publisher, looked
     for during ``wait_s`` (topics are discovered at once, node names can take
     seconds on a loaded machine)."""
-    import os
-
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
@@ -401,7 +400,6 @@ def run_graph(graph: Graph, total_s: float, timeout_s: float) -> float:
 
     Raises NodeDied, TimeoutError, or Stopped on a stop signal; every node
     is stopped before any of them propagates."""
-    import os
 
     import rclpy
     from rclpy.context import Context
@@ -479,6 +477,8 @@ def _main(argv) -> int:
     out: Path = args.out
     try:
         graph, config = build_graph(args, out)
+        if PROFILE_ENV in graph.env:  # this process's participants (domain check, progress) too
+            os.environ[PROFILE_ENV] = graph.env[PROFILE_ENV]
         claim_domain(graph, chosen=args.domain_id is not None)
     except ValueError as err:
         print(f"fc-run: error: {err}", file=sys.stderr)

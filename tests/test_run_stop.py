@@ -86,3 +86,21 @@ def test_the_graph_stops_every_node_with_one_sigint_and_the_first_after_the_othe
     assert stops["recorder"][1] >= max(end for _, _, end in others)  # interrupted once the others ended
     assert max(first for _, first, _ in others) < min(end for _, _, end in others)  # the others together
     assert time.monotonic() - t0 < 0.3 * 4 + 5.0
+
+
+def test_a_graph_gets_the_discovery_profile_unless_one_is_set_and_fastdds_parses_it(monkeypatch):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from fc_harness.graph import DISCOVERY_PROFILE, PROFILE_ENV
+
+    monkeypatch.delenv(PROFILE_ENV, raising=False)
+    monkeypatch.delenv("FASTDDS_DEFAULT_PROFILES_FILE", raising=False)
+    env = isolated_env()
+    assert Path(env[PROFILE_ENV]) == DISCOVERY_PROFILE and DISCOVERY_PROFILE.is_file()
+    monkeypatch.setenv(PROFILE_ENV, "/etc/theirs.xml")
+    assert isolated_env()[PROFILE_ENV] == "/etc/theirs.xml"  # a profile of the user's own is kept
+    node = "import rclpy; rclpy.init(); rclpy.create_node('profile_check').destroy_node(); rclpy.shutdown()"
+    proc = subprocess.run([sys.executable, "-c", node], env=env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and "XMLPARSER" not in proc.stdout + proc.stderr, proc.stdout + proc.stderr
