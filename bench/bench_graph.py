@@ -6,7 +6,7 @@ in-process mode, measured back to back in one run. One JSON line per case.
 ``graph_over_inprocess`` is the wall-time ratio of the same run (same seed,
 same lockstep schedule, identical results) through ROS and in process.
 ``sim_s_per_wall_s_graph`` counts fc-run's whole run (the nodes' start-up
-and discovery included: some 4-6 s here); ``..._graph_running`` only the
+and discovery included: about 2 s here); ``..._graph_running`` only the
 simulator's run phase (``run_wall_s`` of its summary: from the start of sim
 time to its end), the rate a long run approaches. ``planner_calls`` are the
 digouts planned over ROS; ``direct_lifts`` the targets already on a boundary
