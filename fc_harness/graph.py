@@ -29,11 +29,15 @@ DISCOVERY_PROFILE = Path(__file__).with_name("fastdds_discovery.xml")
 """FastDDS participant profile of a graph's processes: discovery announcements for the
 first 4 s, so that nodes starting one after another find each other at once (the file says why)."""
 PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
+PROFILE_ENVS = (PROFILE_ENV, "FASTDDS_DEFAULT_PROFILES_FILE")
+"""The variables naming FastDDS's default profile file: FastDDS 2 (Jazzy) reads the first,
+FastDDS 3 the second."""
 
 
 def isolated_env(domain_id: int | None = None) -> dict[str, str]:
     """This process's environment on a DDS domain of its own, loopback only, with
-    :data:`DISCOVERY_PROFILE` unless a FastDDS profile file is set already.
+    :data:`DISCOVERY_PROFILE` in both :data:`PROFILE_ENVS` unless either is set already
+    (a profile of the user's own, kept as it is).
 
     ``domain_id`` None picks one at random in 1..200 (233 and above fail).
     """
@@ -42,8 +46,8 @@ def isolated_env(domain_id: int | None = None) -> dict[str, str]:
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.pop("ROS_LOCALHOST_ONLY", None)
     env["PYTHONUNBUFFERED"] = "1"
-    if not env.get(PROFILE_ENV) and not env.get("FASTDDS_DEFAULT_PROFILES_FILE"):
-        env[PROFILE_ENV] = str(DISCOVERY_PROFILE)
+    if not any(env.get(name) for name in PROFILE_ENVS):
+        env.update(dict.fromkeys(PROFILE_ENVS, str(DISCOVERY_PROFILE)))
     return env
 
 

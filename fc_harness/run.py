@@ -32,7 +32,7 @@ import uuid
 from pathlib import Path
 
 from fc_bag.reader import BagError
-from fc_harness.graph import PROFILE_ENV, Graph, NodeDied, NodeProcess, Respawn, isolated_env
+from fc_harness.graph import PROFILE_ENVS, Graph, NodeDied, NodeProcess, Respawn, isolated_env
 from fc_ros.time import to_s
 
 TOPICS = {
@@ -477,8 +477,8 @@ def _main(argv) -> int:
     out: Path = args.out
     try:
         graph, config = build_graph(args, out)
-        if PROFILE_ENV in graph.env:  # this process's participants (domain check, progress) too
-            os.environ[PROFILE_ENV] = graph.env[PROFILE_ENV]
+        # this process's participants (domain check, progress) too
+        os.environ.update({name: graph.env[name] for name in PROFILE_ENVS if name in graph.env})
         claim_domain(graph, chosen=args.domain_id is not None)
     except ValueError as err:
         print(f"fc-run: error: {err}", file=sys.stderr)

@@ -93,14 +93,16 @@ def test_a_graph_gets_the_discovery_profile_unless_one_is_set_and_fastdds_parses
     import sys
     from pathlib import Path
 
-    from fc_harness.graph import DISCOVERY_PROFILE, PROFILE_ENV
+    from fc_harness.graph import DISCOVERY_PROFILE, PROFILE_ENVS
 
-    monkeypatch.delenv(PROFILE_ENV, raising=False)
-    monkeypatch.delenv("FASTDDS_DEFAULT_PROFILES_FILE", raising=False)
+    for name in PROFILE_ENVS:
+        monkeypatch.delenv(name, raising=False)
     env = isolated_env()
-    assert Path(env[PROFILE_ENV]) == DISCOVERY_PROFILE and DISCOVERY_PROFILE.is_file()
-    monkeypatch.setenv(PROFILE_ENV, "/etc/theirs.xml")
-    assert isolated_env()[PROFILE_ENV] == "/etc/theirs.xml"  # a profile of the user's own is kept
+    assert {Path(env[name]) for name in PROFILE_ENVS} == {DISCOVERY_PROFILE} and DISCOVERY_PROFILE.is_file()
+    for name in PROFILE_ENVS:  # a profile of the user's own, under either name, is kept as it is
+        monkeypatch.setenv(name, "/etc/theirs.xml")
+        assert {isolated_env().get(n) for n in PROFILE_ENVS} <= {"/etc/theirs.xml", None}
+        monkeypatch.delenv(name)
     node = "import rclpy; rclpy.init(); rclpy.create_node('profile_check').destroy_node(); rclpy.shutdown()"
     proc = subprocess.run([sys.executable, "-c", node], env=env, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and "XMLPARSER" not in proc.stdout + proc.stderr, proc.stdout + proc.stderr
