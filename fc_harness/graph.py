@@ -28,8 +28,7 @@ from pathlib import Path
 DISCOVERY_PROFILE = Path(__file__).with_name("fastdds_discovery.xml")
 """FastDDS participant profile of a graph's processes: discovery announcements for the
 first 4 s, so that nodes starting one after another find each other at once (the file says why)."""
-PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
-PROFILE_ENVS = (PROFILE_ENV, "FASTDDS_DEFAULT_PROFILES_FILE")
+PROFILE_ENVS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 """The variables naming FastDDS's default profile file: FastDDS 2 (Jazzy) reads the first,
 FastDDS 3 the second."""
 

@@ -400,7 +400,6 @@ def run_graph(graph: Graph, total_s: float, timeout_s: float) -> float:
 
     Raises NodeDied, TimeoutError, or Stopped on a stop signal; every node
     is stopped before any of them propagates."""
-
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions

@@ -42,17 +42,18 @@ import logging
 import os
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import Any, TypeVar
 
 from fc_harness.summary import clean, write_summary
 
 INSTALL_HINT = "ray is not installed: install the cluster extra: pip install '.[cluster]'"
 TAIL_LINES = 8  # lines of a failed run's traceback shown
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -179,16 +180,11 @@ def map_tasks(fn: Callable[..., Any], items: Sequence[tuple], jobs: int) -> list
         return []
     ray = _ray()
     concurrency = connect(jobs)
-    queue = list(reversed(list(enumerate(items))))  # the next call last
-    pending: dict[Any, int] = {}  # ObjectRef -> its index in items
     results: list = [None] * len(items)
     try:
-        while queue or pending:
-            while queue and len(pending) < concurrency:
-                i, args = queue.pop()
-                pending[_task().remote(fn, args)] = i
-            [ref], _ = ray.wait(list(pending), num_returns=1)
-            results[pending.pop(ref)] = ray.get(ref)[0]
+        for (i, _), ref, _ in _as_they_end(list(enumerate(items)), lambda call: _task().remote(fn, call[1]),
+                                           concurrency):
+            results[i] = ray.get(ref)[0]
     except BaseException:
         # Not ray.cancel: a cancel racing with the call's end can abort this process on a RAY_CHECK
         # (seen with Ray 2.61: "Tried to complete task that was not pending"; ray-project/ray#54798).
@@ -197,25 +193,35 @@ def map_tasks(fn: Callable[..., Any], items: Sequence[tuple], jobs: int) -> list
     return results
 
 
-def _run(todo: list[Job], concurrency: int, results: dict[str, dict], describe: Callable[[dict], str]) -> None:
-    """Run ``todo`` on Ray into ``results``; exits as :func:`run_jobs` says."""
+def _as_they_end(items: Sequence[T], submit: Callable[[T], Any], concurrency: int) -> Iterator[tuple[T, Any, int]]:
+    """Submit ``items`` in order, at most ``concurrency`` in flight; yield ``(item, its
+    ObjectRef, tasks still in flight)`` as each ends, the next item submitted first."""
     ray = _ray()
-    queue = list(reversed(todo))  # the next job last
-    pending: dict[Any, Job] = {}  # ObjectRef -> its job
-    walls: list[float] = []
-    failed: list[Job] = []
-    t0 = time.monotonic()
+    queue = list(reversed(items))  # the next item last
+    pending: dict[Any, T] = {}  # ObjectRef -> its item
 
     def fill() -> None:
         while queue and len(pending) < concurrency:
-            job = queue.pop()
-            pending[_submit(job)] = job
+            item = queue.pop()
+            pending[submit(item)] = item
 
-    try:
+    fill()
+    while pending:
+        [ref], _ = ray.wait(list(pending), num_returns=1)
+        item = pending.pop(ref)
         fill()
-        while pending:
-            [ref], _ = ray.wait(list(pending), num_returns=1)
-            job = pending.pop(ref)
+        yield item, ref, len(pending)
+
+
+def _run(todo: list[Job], concurrency: int, results: dict[str, dict], describe: Callable[[dict], str]) -> None:
+    """Run ``todo`` on Ray into ``results``; exits as :func:`run_jobs` says."""
+    ray = _ray()
+    walls: list[float] = []
+    failed: list[Job] = []
+    t0 = time.monotonic()
+    try:
+        # the next run starts before a run's line reports what is running
+        for job, ref, running in _as_they_end(todo, _submit, concurrency):
             try:
                 result, wall_s = ray.get(ref)
             except ray.exceptions.RayError as err:  # the task raised (RayTaskError), or its worker died
@@ -229,11 +235,10 @@ def _run(todo: list[Job], concurrency: int, results: dict[str, dict], describe: 
                 results[job.name] = result
                 walls.append(wall_s)
                 note = f"{describe(result)} ({wall_s:.0f} s)".strip()
-            fill()  # the next run starts before this line reports what is running
             ended = len(walls) + len(failed)
             left = len(todo) - ended
             eta = _duration(sum(walls) / len(walls) * left / concurrency) if walls else "?"
-            print(f"[{ended}/{len(todo)}] {job.name}: {note} | done {len(walls)}, running {len(pending)}, "
+            print(f"[{ended}/{len(todo)}] {job.name}: {note} | done {len(walls)}, running {running}, "
                   f"failed {len(failed)} | ETA {eta if left else '0m00s'}", flush=True)
     except BaseException as err:
         ray.shutdown()  # ends the runs in flight (see map_tasks: no ray.cancel)
