@@ -239,10 +239,13 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--scenarios", default=None,
                     help=f"tuners: scenarios or groups to run, comma-separated (default all: {','.join(names)})")
     ap.add_argument("--methods", default=",".join(METHODS),
-                    help="tuners: the tuners compared (fixed and oracle always run: the references)")
-    ap.add_argument("--grid", type=int, default=4, help="tuners: oracle sweep levels per parameter")
+                    help="tuners: the tuners compared (default %(default)s; fixed and oracle always run: "
+                         "the references)")
+    ap.add_argument("--grid", type=int, default=4,
+                    help="tuners: oracle sweep levels per parameter (default %(default)s)")
     ap.add_argument("--sweep-seeds", type=int, default=2,
-                    help=f"tuners: seeds of each oracle sweep point (seed0 + {SWEEP_SEED_OFFSET} on)")
+                    help=f"tuners: seeds of each oracle sweep point (default %(default)s; "
+                         f"seed0 + {SWEEP_SEED_OFFSET} on)")
 
 
 def _spec(a: argparse.Namespace, floor: Floor, seed: int, method: str, gamma0: float | None, rho0: float,
@@ -266,7 +269,8 @@ def _run_name(sc: Scenario, method: str, seed: int) -> str:
     return f"oracle_{sc.floor.key}_s{seed}" if method == "oracle" else f"{sc.name}_{method}_s{seed}"
 
 
-def _check(a: argparse.Namespace) -> tuple[list[Scenario], list[str]]:
+def check(a: argparse.Namespace) -> tuple[list[Scenario], list[str]]:
+    """The chosen scenarios and methods; ValueError naming the option when the options do not fit."""
     if a.map or a.robots:
         raise ValueError("--map and --robots do not apply: each scenario has its floor")
     if a.grid < 1 or a.sweep_seeds < 1:
@@ -316,7 +320,7 @@ def exp_tuners(a: argparse.Namespace, out: Path) -> None:
     """The comparison (module docstring): runs, results.json, results.md, one PNG per scenario.
     Exits (SystemExit) on a bad option, as run_all does when a run fails."""
     try:
-        chosen, methods = _check(a)
+        chosen, methods = check(a)
     except ValueError as err:
         raise SystemExit(f"tuners: {err}") from None
     floors = list(dict.fromkeys([s.floor for s in chosen] + [s.start_at for s in chosen if s.start_at]))

@@ -344,16 +344,19 @@ def exp_rq4(a: argparse.Namespace, out: Path) -> None:
 
 def main(argv=None) -> int:
 
-    ap = argparse.ArgumentParser(prog="fc-experiments", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="fc-experiments", description=__doc__.split("\n\n")[0],
+                                 epilog="tuners at its defaults is 696 runs of 8 h, about 5 core-hours "
+                                        "(docs/tuners.md gives smaller sets)")
     ap.add_argument("experiment", choices=("rq1", "rq2", "rq3", "gamma", "transfer", "rq4", "optimum", "tuners"))
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--hours", type=float, default=8.0)
-    ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--seed0", type=int, default=1)
-    ap.add_argument("--robots", type=lambda s: [int(x) for x in s.split(",")], default=None)
+    ap.add_argument("--out", type=Path, required=True, help="directory of the runs and results (resumed if present)")
+    ap.add_argument("--hours", type=float, default=8.0, help="sim hours per run (default %(default)s)")
+    ap.add_argument("--seeds", type=int, default=5, help="seeds per case (default %(default)s)")
+    ap.add_argument("--seed0", type=int, default=1, help="first seed (default %(default)s)")
+    ap.add_argument("--robots", type=lambda s: [int(x) for x in s.split(",")], default=None,
+                    help="fleet sizes, comma-separated (default: the experiment's)")
     ap.add_argument("--map", default=None, help="override the experiment's map")
-    ap.add_argument("--param", default="gamma", help="rq1/rq2: the dithered parameter")
-    ap.add_argument("--rho0", type=float, default=2.0, help="rq1/rq2: initial rho")
+    ap.add_argument("--param", default="gamma", help="rq1/rq2: the dithered parameter (default %(default)s)")
+    ap.add_argument("--rho0", type=float, default=2.0, help="rq1/rq2: initial rho (default %(default)s)")
     ap.add_argument("--gamma0", type=float, default=None,
                     help="rq1/rq2: initial gamma, inside the map's range (default: 0.4 of the map's gamma range)")
     comparison.add_arguments(ap)
@@ -369,6 +372,8 @@ def main(argv=None) -> int:
     try:
         if a.experiment == "rq4":
             check_rq4_hours(a.hours)
+        if a.experiment == "tuners":
+            comparison.check(a)
         a.sim = parse_sim_overrides(a.sim, floor_of(a.map or "MAP1"))
         a.esc = parse_esc_overrides(a.esc)
     except (FloorError, ValueError) as err:

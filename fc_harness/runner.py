@@ -76,7 +76,7 @@ class Job:
 
 def add_arguments(ap: argparse.ArgumentParser, jobs: int) -> None:
     """Add ``--jobs`` (default ``jobs``) and ``--address`` to a command's parser."""
-    ap.add_argument("--jobs", type=int, default=jobs, help="runs at a time (Ray tasks in flight)")
+    ap.add_argument("--jobs", type=int, default=jobs, help="runs at a time (Ray tasks in flight; default %(default)s)")
     ap.add_argument("--address", default=None,
                     help="Ray cluster to run on (the address `ray start --head` prints, e.g. 10.0.0.5:6379); "
                          "default: $RAY_ADDRESS, else a local Ray with --jobs CPUs")

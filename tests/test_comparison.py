@@ -120,11 +120,12 @@ def test_scenarios_are_selected_by_name_or_group_and_references_always_run():
 def test_runs_too_short_for_the_logout_are_refused(tmp_path, capsys):
     # the logout is drawn in 150-250 min: a 4 h run may end before it (then rq4 is a plain run)
     # (and rho after it and the recovery need an hour after it)
-    with pytest.raises(SystemExit, match="rq4: --hours must be >= 5.17"):
-        experiments.main(["tuners", "--out", str(tmp_path), "--hours", "5", "--scenarios", "rq3,rq4"])
-    with pytest.raises(SystemExit) as exit_:
-        experiments.main(["rq4", "--out", str(tmp_path), "--hours", "5"])
-    assert exit_.value.code == 2 and "rq4: --hours must be >= 5.17" in capsys.readouterr().err
+    for argv in (["tuners", "--hours", "5", "--scenarios", "rq3,rq4"], ["rq4", "--hours", "5"]):
+        out = tmp_path / argv[0]
+        with pytest.raises(SystemExit) as exit_:
+            experiments.main([*argv, "--out", str(out)])
+        assert exit_.value.code == 2 and "rq4: --hours must be >= 5.17" in capsys.readouterr().err
+        assert not out.exists()  # refused before anything is written
     study.check_rq4_hours(5.17)
 
 
