@@ -358,18 +358,35 @@ def exp_tuners(a: argparse.Namespace, out: Path) -> None:
                       "gain % last 2 h", "regret % after warm-up", "regret % last 2 h",
                       "time to 2 % of oracle (h)", "recovery after logout (h)", "gamma (last 2 h)",
                       "rho (last 2 h)"], rows)
-    table += (f"\n{a.hours:g} h runs, seeds {seeds[0]}-{seeds[-1]} paired; gain over fixed and regret to the "
+    table += (f"\n{a.hours:g} h runs, {_seeds_text(seeds)}; gain over fixed and regret to the "
               f"oracle in % with 95 % t-intervals; throughput after warm-up is from {WARMUP_S:g} s. Time to 2 % "
               f"of the oracle: mean hours from the start until the trailing 1 h mean first reaches "
               f"{WITHIN:g} x the oracle's (seeds that reach it / all). Recovery: hours after the logout until "
               f"the trailing 1 h mean reaches {WITHIN:g} x the oracle's after the logout. In at_optimum (if run) "
               f"every tuner starts at MAP1/300's oracle values: its regret is the loss when started at the "
-              f"optimum.\n\n"
-              f"Oracles ({a.grid} x {a.grid} grid, {a.sweep_seeds} sweep seeds from "
+              f"optimum.{_short_run_caveats(a.hours, len(seeds))}\n\n"
+              f"Oracles ({a.grid} x {a.grid} grid, {a.sweep_seeds} sweep seed{'s' if a.sweep_seeds > 1 else ''} from "
               f"{a.seed0 + SWEEP_SEED_OFFSET}):\n\n"
               + "".join(f"- {k}: gamma {o['gamma']:g}, rho {o['rho']:g}\n" for k, o in oracles.items()))
     save_results(out, {"hours": a.hours, "seeds": list(seeds), "grid": a.grid, "oracles": oracles, "scenarios": data},
           table, "Tuners compared")
+
+
+def _seeds_text(seeds: Sequence[int]) -> str:
+    return f"seed {seeds[0]}" if len(seeds) == 1 else f"seeds {seeds[0]}-{seeds[-1]} paired"
+
+
+def _short_run_caveats(hours: float, n_seeds: int) -> str:
+    """What the table's columns mean when the runs or the seeds are too few for them ("" if nothing)."""
+    notes = []
+    if n_seeds < 2:
+        notes.append("one seed, so no intervals (shown as -)")
+    if hours * 3600.0 - WARMUP_S < LAST_S:
+        notes.append(f"runs end less than {LAST_S / 3600.0:g} h after warm-up, so the last-2-h columns "
+                     "cover the whole run after warm-up")
+    if hours * 3600.0 < WARMUP_S + SPAN_S:
+        notes.append("runs end before a trailing hour after warm-up, so no time to 2 % of the oracle exists")
+    return "".join(f" Note: {n}." for n in notes)
 
 
 def _plot(out: Path, sc: Scenario, runs: Mapping[str, Sequence[dict]], entry: dict) -> None:

@@ -166,6 +166,11 @@ def test_a_tiny_study_writes_its_table_and_plots_and_a_rerun_runs_nothing(tmp_pa
     assert tuners["esc"]["after_warmup"] == [study.rate(runs[f"rq3_rho2_esc_s{s}"], 600.0) for s in (1, 2)]
     table = (tmp_path / "results.md").read_text()
     assert all(f"| rq3_rho2 | {m} |" in table for m in ("esc", "fixed", "oracle"))
+    assert "seeds 1-2 paired" in table and "1 sweep seed from" in table
+    assert "the last-2-h columns cover the whole run after warm-up" in table  # 0.25 h runs
+    assert "no time to 2 % of the oracle exists" in table and "no intervals" not in table
+    assert cmp._short_run_caveats(8.0, 5) == ""
+    assert "one seed, so no intervals" in cmp._short_run_caveats(8.0, 1)
 
     mtimes = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "runs").iterdir()}
     assert experiments.main(argv) == 0
