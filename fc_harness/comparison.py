@@ -318,11 +318,9 @@ def _reached(hours: Sequence[float | None]) -> str:
 
 def exp_tuners(a: argparse.Namespace, out: Path) -> None:
     """The comparison (module docstring): runs, results.json, results.md, one PNG per scenario.
-    Exits (SystemExit) on a bad option, as run_all does when a run fails."""
-    try:
-        chosen, methods = check(a)
-    except ValueError as err:
-        raise SystemExit(f"tuners: {err}") from None
+    The options are those :func:`check` accepted (fc-experiments checks them before
+    anything is written); exits (SystemExit) as run_all does when a run fails."""
+    chosen, methods = check(a)
     floors = list(dict.fromkeys([s.floor for s in chosen] + [s.start_at for s in chosen if s.start_at]))
     oracles = sweep(a, out, floors)
     points = {k: (o["gamma"], o["rho"]) for k, o in oracles.items()}
