@@ -1,15 +1,23 @@
 """Planner latency and plan-quality bench: one JSON line per (gamma) case on random dense blocks.
 
     python bench/bench_planner.py [--n 200] [--rows 8 --cols 8 --density 0.9] [--seed 1]
-                                  [--time-budget S] [--max-expansions N] [--ros]
+                                  [--time-budget S] [--max-expansions N] [--latency-ms 40] [--ros]
                                   [--before OLD_SEARCH_PY] [--optimum-expansions N]
                                   [--maps MAP1,MAP2 [--map-samples 200]]
 
 Each line: gamma, n plans, median/p90/p99/max planning ms, median/max nodes
 expanded, statuses, and for the plans a budget stopped (``stopped``) the
 mean and max of their proven bound ``cost / lower bound`` (``bound_ratio_*``).
-Targets on one core: median <= 2 ms, p99 <= 50 ms; the service adds <= 1 ms
-at the median. Budgets default to plan_digout's.
+Targets on one core: median <= 2 ms, p99 <= 50 ms (``meets_targets``); the
+service adds <= 1 ms at the median.
+
+Every case runs under two budget profiles, in the same run: ``"profile":
+"default"`` with ``--max-expansions`` / ``--time-budget`` (plan_digout's
+defaults unless given: the expansion budget binds, so plans do not depend
+on the machine), then ``"profile": "latency"``, the same expansion budget
+with a time budget of ``--latency-ms`` (40; 0 skips it), the setting for a
+live floor that must be answered within 50 ms (plans the time budget stops
+depend on the machine load).
 
 ``--optimum-expansions N`` also plans every request some version stopped
 early again with N expansions (and no time limit to speak of) and adds
@@ -55,6 +63,8 @@ from fc_digout.plan import FREE, CostWeights, DigoutRequest, Plan, PlanStatus
 from planner_node.search import plan_digout, plan_with_bound
 
 GAMMAS = {"low": 0.5, "mid": 4.0, "high": 20.0}
+TARGETS_MS = {"median_ms": 2.0, "p99_ms": 50.0}
+LATENCY_MS = 40.0
 SERVICE = "/plan_digout"
 _DEFAULTS = inspect.signature(plan_digout).parameters
 
@@ -257,6 +267,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--time-budget", type=float, default=_DEFAULTS["time_budget_s"].default,
                         help="seconds per plan")
     parser.add_argument("--max-expansions", type=int, default=_DEFAULTS["max_expansions"].default)
+    parser.add_argument("--latency-ms", type=float, default=LATENCY_MS,
+                        help="time budget of the latency profile, ms (0: default profile only)")
     parser.add_argument("--ros", action="store_true", help="also plan through the ROS service")
     parser.add_argument("--before", metavar="SEARCH_PY", help="an older search.py to compare, same run")
     parser.add_argument("--optimum-expansions", type=int, default=0,
@@ -267,7 +279,9 @@ def main(argv: list[str] | None = None) -> int:
     sets = [({"rows": args.rows, "cols": args.cols, "density": args.density},
              random_requests(args.n, args.rows, args.cols, args.density, args.seed))]
     sets += [map_requests(name, args.map_samples, args.seed) for name in args.maps.split(",") if name]
-    budgets = {"time_budget_s": args.time_budget, "max_expansions": args.max_expansions}
+    budgets = {"default": {"time_budget_s": args.time_budget, "max_expansions": args.max_expansions}}
+    if args.latency_ms > 0:
+        budgets["latency"] = {"time_budget_s": args.latency_ms / 1e3, "max_expansions": args.max_expansions}
     versions = {"after": plan_with_bound}
     if args.before:
         versions = {"before": load_planner(args.before), **versions}
@@ -296,27 +310,34 @@ def map_requests(name: str, samples: int, seed: int) -> tuple[dict, list[DigoutR
     return {"blocks": name, "sizes": sizes}, requests
 
 
-def _run(args, sets: list[tuple[dict, list[DigoutRequest]]], budgets: dict, versions: dict,
+def meets_targets(summary: dict) -> bool:
+    """Whether a case's median and p99 are within :data:`TARGETS_MS`."""
+    return all(summary[key] <= limit for key, limit in TARGETS_MS.items())
+
+
+def _run(args, sets: list[tuple[dict, list[DigoutRequest]]], budgets: dict[str, dict], versions: dict,
          ros: RosPlanner | None) -> None:
-    """Print one JSON line per request set, gamma case and version: in
-    process, then (with ``ros``, current version only) through the service,
-    with the in-process median of the same run; quality figures as the
-    module docstring says."""
+    """Print one JSON line per request set, gamma case, profile and version:
+    in process, then (with ``ros``, current version, default profile only)
+    through the service, with the in-process median of the same run;
+    quality figures as the module docstring says."""
     for fields, requests in sets:
         for label, gamma in GAMMAS.items():
             weights = CostWeights(1.0, 1.0, gamma)
-            runs = {name: run_case(requests, weights, planner, **budgets) for name, planner in versions.items()}
+            runs = {(profile, name): run_case(requests, weights, planner, **budget)
+                    for profile, budget in budgets.items() for name, planner in versions.items()}
             stopped = {i for _, results in runs.values() for i, (plan, _) in enumerate(results)
                        if plan.status != PlanStatus.OK}
             optimum = optima(requests, weights, stopped, args.optimum_expansions) if args.optimum_expansions else {}
             head = {"case": label, "gamma": gamma}
-            for name, (summary, results) in runs.items():
-                line = {**head, "version": name, **fields, **budgets, **summary, **quality(results, optimum)}
+            for (profile, name), (summary, results) in runs.items():
+                line = {**head, "profile": profile, "version": name, **fields, **budgets[profile], **summary,
+                        "meets_targets": meets_targets(summary), **quality(results, optimum)}
                 print(json.dumps(line), flush=True)
             if ros is not None:
-                line = {**head, "version": "after", **fields, **budgets, "mode": "ros",
-                        **run_case_ros(ros, [replace(r, weights=weights) for r in requests]),
-                        "inproc_median_ms": runs["after"][0]["median_ms"]}
+                line = {**head, "profile": "default", "version": "after", **fields, **budgets["default"],
+                        "mode": "ros", **run_case_ros(ros, [replace(r, weights=weights) for r in requests]),
+                        "inproc_median_ms": runs["default", "after"][0]["median_ms"]}
                 line["overhead_median_ms"] = round(line["median_ms"] - line["inproc_median_ms"], 3)
                 print(json.dumps(line), flush=True)
 

@@ -36,16 +36,20 @@ the time budget (:data:`TIME_BUDGET_S`) guards against hangs. Blocks are at
 most :data:`MAX_CELLS` cells, so the set-up is bounded; the time budget and
 a state budget (memory) are checked between the pods of an expansion.
 
-A* gets the first three quarters of the expansion budget (:data:`_PHASES`).
-If it has not finished by then, the least f in its queue is a lower bound on
-the optimum (the heuristic is consistent) and the rest of the budget goes to
-a dive: the same queue, reordered by ``g + 10 h``, looks for complete plans
-cheaper than the best known (the first plan of :func:`_fallback` at first:
-pods on a route pushed aside or dug), still pruning on ``g + h``. A dive
-reopens a state reached again with a smaller g, so it is a branch and bound: the plan is proven optimal when the
-queue runs out or the plan's cost meets the lower bound. Otherwise the plan
-returned is the cheapest found, with ``cost / lower bound`` its proven
-suboptimality.
+The search runs in phases (:data:`_PHASES`), each ending at its share of
+the expansion or the time budget, whichever comes first. A* gets the first
+three quarters. After its first 1 % it also makes *rollouts*: each state it
+expands that the target has just entered yields a complete plan, the path
+to it and then the first plan of :func:`_fallback` from there (pods on a
+route pushed aside or dug), which replaces the best plan known when
+cheaper. If A* has not finished, the least f in its queue is a lower bound
+on the optimum (the heuristic is consistent) and the last quarter goes to a
+dive: the same queue, reordered by ``g + 10 h``, looks for complete plans
+cheaper than the best known, still pruning on ``g + h`` and still rolling
+out. A dive reopens a state reached again with a smaller g, so it is a
+branch and bound: the plan is proven optimal when the queue runs out or the
+plan's cost meets the lower bound. Otherwise the plan returned is the
+cheapest found, with ``cost / lower bound`` its proven suboptimality.
 
 Ties and zero weights
 ---------------------
@@ -80,7 +84,6 @@ from planner_node.block import Block, block_of, cells_of, free_layers, shortest_
 
 _EPS = 1e-9  # per-action cost added in the search, times (1 + max weight)
 _TIE = 1e-6  # f values this close, times (1 + max weight), tie: lower h first
-_GOAL = -1  # parent-map key of the best complete plan
 
 MAX_EXPANSIONS = 2_000
 """Default expansion budget: 0.2-0.5 s of search on a dense 8x8 block in
@@ -103,10 +106,15 @@ _STATES_PER_EXPANSION = 100
 """The search stops once it has queued this many states per expansion of
 its budget: memory bounded whatever the block (about 450 bytes a state;
 a dense 8x8 block queues 35-40 per expansion)."""
-_PHASES = ((0.75, 1.0), (0.25, 10.0))
-"""The search's phases: (share of the expansion budget, weight of h in the
-queue order g + weight * h). Weight 1 is A*; a larger one a dive for
-cheaper complete plans (see the module docstring)."""
+_PHASES = ((0.01, 1.0, False), (0.74, 1.0, True), (0.25, 10.0, True))
+"""The search's phases: (share of the budgets, weight of h in the queue
+order g + weight * h, rollouts?). Weight 1 is A*; a larger one a dive for
+cheaper complete plans; with rollouts, each expanded state that the target
+entered also tries the first plan from there (see the module docstring).
+Rollouts wait for 1 % of the budget (20 expansions at the default): a search
+that finishes sooner, as most on the maps' blocks do, keeps the plan A*
+finds, and one that runs long is where a rollout's cost (about one
+expansion's) pays."""
 
 
 def _obstacle_distance(block: Block, occupied: int, target: int, alpha: float, inner: float,
@@ -342,14 +350,19 @@ def _chain(block: Block, occupied: int, cell: int, avoid: int, longest: int) -> 
     return []
 
 
-def _phase_limits(max_expansions: int) -> list[tuple[int, float]]:
-    """(expansions at which the phase ends, its weight) for each of
-    :data:`_PHASES`; the last ends at ``max_expansions``."""
+def _phase_limits(max_expansions: int, started: float,
+                  time_budget_s: float) -> list[tuple[int, float, float, bool]]:
+    """(expansions at which the phase ends, ``perf_counter`` time at which
+    it ends, its weight, rollouts?) for each of :data:`_PHASES`: a phase
+    ends at its share of either budget, whichever comes first, so a search
+    the time budget stops has had its dive too. The last ends at
+    ``max_expansions`` (its time limit is the deadline, which the search
+    checks itself)."""
     limits, share = [], 0.0
-    for part, weight in _PHASES:
+    for part, weight, rollouts in _PHASES:
         share += part
-        limits.append((math.ceil(max_expansions * share), weight))
-    limits[-1] = (max_expansions, limits[-1][1])
+        limits.append((math.ceil(max_expansions * share), started + time_budget_s * share, weight, rollouts))
+    limits[-1] = (max_expansions, math.inf, *limits[-1][2:])
     return limits
 
 
@@ -358,9 +371,10 @@ class _Stop(Exception):
 
 
 def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansions: int,
-           deadline: float, cancel: Callable[[], bool] | None):
-    """A* over jobs, then, if its share of the expansion budget runs out, a
-    dive; see the module docstring and :data:`_PHASES`.
+           started: float, time_budget_s: float, cancel: Callable[[], bool] | None):
+    """A* over jobs, then, if its share of the expansion or the time budget
+    (counted from ``started``) runs out, a dive; see the module docstring
+    and :data:`_PHASES`.
 
     Returns ``(jobs, stopped, expanded, lower)``: the jobs ``(pod cell, end
     cell, LOWER | DIG | None for the final target job)`` of the cheapest
@@ -376,16 +390,26 @@ def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansi
     shift = full.bit_length()
     start = (target << shift) | occupied
     h_cache: dict[int, float] = {}
-    order_of: dict[int, list[int]] = {}  # target cell -> the cells by distance from it, then index
+    rings_of: dict[int, list[int]] = {}  # target cell -> masks of the cells at each distance from it
+    cells_in: dict[int, tuple[int, ...]] = {}  # mask -> its cells, ascending (layers recur within a search)
     best_g = {start: 0.0}
     parent: dict[int, tuple[int, tuple]] = {}
     closed: set[int] = set()  # expanded by A*, so with their least g
     dived: dict[int, float] = {}  # expanded in a dive: the g they had then
+    deadline = started + time_budget_s
     per_tie = 1.0 / (_TIE * (1.0 + max(alpha, beta, gamma)))
     max_states = _STATES_PER_EXPANSION * max_expansions
     weight = 1.0  # of h in the queue key: 1 while A* runs
     counter = 0
     fallback, goal_cost = _fallback(block, occupied, target, w)
+    best = (start, fallback)  # the best plan known: a state on it, and its jobs from there
+
+    def cells(mask: int) -> tuple[int, ...]:
+        """:func:`cells_of` ``mask`` as a tuple, remembered for the search."""
+        found = cells_in.get(mask)
+        if found is None:
+            found = cells_in[mask] = tuple(cells_of(mask))
+        return found
 
     def h_of(key: int) -> float:
         h = h_cache.get(key)
@@ -428,11 +452,21 @@ def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansi
                 return i + 1, next(cells_of(layer & boundary))
         return None
 
+    def roll_out(key: int, g: float) -> None:
+        """A rollout: the first plan from state ``key``, reached at cost
+        ``g``, becomes the best plan known if it is cheaper."""
+        nonlocal goal_cost, best
+        tail, cost = _fallback(block, key & full, key >> shift, w)
+        if g + cost < goal_cost:
+            goal_cost, best = g + cost, (key, tail)
+
     def expand(key: int, g: float, h_parent: float) -> None:
         """Push the children of one state; raises _Stop between pods and
         between the target's moves (each computes an h)."""
-        nonlocal goal_cost
+        nonlocal goal_cost, best
         occ, t = key & full, key >> shift
+        if rollouts and key != start and parent[key][0] >> shift != t:  # the target moved here
+            roll_out(key, g)
         free = full & ~occ
         # Lazy lower bounds for children moving another pod off cell u: freeing
         # one cell lowers SP by at most its weight (``inner``, ``edge`` on the
@@ -451,12 +485,10 @@ def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansi
         # Pods nearest the target first: among equal (f, h) the queue takes the
         # earliest pushed, and moves near the target are the likely useful ones.
         liftable = movable | (boundary & (1 << t))
-        order = order_of.get(t)
-        if order is None:
-            order = order_of[t] = [u for ring in [1 << t] + free_layers(block, t, full) for u in cells_of(ring)]
-        for u in order:
-            if not liftable >> u & 1:
-                continue
+        rings = rings_of.get(t)
+        if rings is None:
+            rings = rings_of[t] = [1 << t] + free_layers(block, t, full)
+        for u in [u for ring in rings if ring & liftable for u in cells(ring & liftable)]:
             if u != t:
                 if relevant >> u & 1:
                     lazy_h = lazy_edge if boundary >> u & 1 else lazy_in
@@ -470,9 +502,9 @@ def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansi
             if u == t:
                 if exit_ is not None and job_base + alpha * exit_[0] < goal_cost:
                     goal_cost = job_base + alpha * exit_[0]
-                    parent[_GOAL] = (key, (u, exit_[1], None))
+                    best = (key, [(u, exit_[1], None)])
                 for i, layer in enumerate(layers):
-                    for v in cells_of(layer):
+                    for v in cells(layer):
                         check()  # each child's h is computed here
                         child = (v << shift) | (occ ^ (1 << u) ^ (1 << v))
                         push(child, job_base + alpha * (i + 1), h_of(child), True, key, (u, v, ActionType.LOWER))
@@ -482,9 +514,10 @@ def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansi
                 g_child = job_base + alpha * (i + 1)
                 if g_child + lazy_h >= goal_cost:
                     break  # farther layers cost more
-                for v in cells_of(layer):
-                    push(lifted | (1 << v), g_child, lazy_h, not relevant & (1 << u | 1 << v), key,
-                         (u, v, ActionType.LOWER))
+                for v in cells(layer):
+                    child = lifted | (1 << v)
+                    if g_child < best_g.get(child, math.inf):  # push's own test, without the call
+                        push(child, g_child, lazy_h, not relevant & (1 << u | 1 << v), key, (u, v, ActionType.LOWER))
             if exit_ is not None:
                 child = (t << shift) | (occ ^ (1 << u))
                 push(child, job_base + alpha * exit_[0] + gamma, lazy_h, not relevant >> u & 1, key,
@@ -498,8 +531,8 @@ def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansi
         heapq.heapify(heap)
 
     expanded, stopped, lower = 0, "", h_start
-    phases = iter(_phase_limits(max_expansions))
-    limit, _ = next(phases)
+    phases = iter(_phase_limits(max_expansions, started, time_budget_s))
+    limit, until, _, rollouts = next(phases)
     try:
         while heap:
             check()  # also between lazy re-evaluations, each computing an h
@@ -519,8 +552,8 @@ def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansi
                 continue
             if weight == 1.0:
                 lower = max(lower, f)  # the least f in the queue, up to one tie unit
-            if expanded >= limit:
-                limit, new_weight = next(phases, (0, 0.0))
+            if expanded >= limit or time.perf_counter() >= until:
+                limit, until, new_weight, rollouts = next(phases, (0, math.inf, 0.0, False))
                 if not new_weight:
                     stopped = f"node budget of {max_expansions} expansions hit"
                     break
@@ -542,15 +575,13 @@ def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansi
         stopped = str(stop)
     if not stopped:
         lower = goal_cost
-    if _GOAL not in parent:
-        return fallback, stopped, expanded, lower
+    key, tail = best
     jobs = []
-    key = _GOAL
     while key != start:
         key, job = parent[key]
         jobs.append(job)
     jobs.reverse()
-    return jobs, stopped, expanded, lower
+    return jobs + tail, stopped, expanded, lower
 
 
 def _write_jobs(block: Block, occupancy: tuple[int, ...], jobs) -> list[list[Action]]:
@@ -705,7 +736,8 @@ def plan_with_bound(
     occupied = sum(1 << cell for cell, pod in enumerate(request.occupancy) if pod != FREE)
     target = request.occupancy.index(request.target_pod)
     deadline = started + time_budget_s
-    jobs, stopped, expanded, lower = _astar(block, occupied, target, search_w, max_expansions, deadline, cancel)
+    jobs, stopped, expanded, lower = _astar(block, occupied, target, search_w, max_expansions, started,
+                                            time_budget_s, cancel)
     written = _write_jobs(block, tuple(request.occupancy), jobs)
     if max_lifted > 1:
         upper = sum(plan_cost(Plan(PlanStatus.OK, actions=job), search_w) for job in written)

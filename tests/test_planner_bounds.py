@@ -1,8 +1,11 @@
 """The planner is bounded on any input (block size, time, memory) and, when
 a budget stops it, returns its best plan with a proven bound."""
 
+import heapq
+import math
 import random
 import tracemalloc
+from types import SimpleNamespace
 
 import pytest
 from test_planner_optimality import dense_request, random_case, reference_cost, replay
@@ -77,10 +80,11 @@ def test_time_budget_is_checked_within_an_expansion(monkeypatch):
     request, w = dense_request(), CostWeights(1, 1, 20)
     whole, plan = layers_calls(monkeypatch, 10**9, request, w)
     assert plan.nodes_expanded == 1
-    # Calls: 1 the start time, 2 the check before the expansion, 4 the second pod.
-    cut, plan = layers_calls(monkeypatch, 4, request, w)
+    # Calls: 1 the start time, 2 the check before the expansion, 3 the phase
+    # check, 4 the first pod, 5 the second.
+    cut, plan = layers_calls(monkeypatch, 5, request, w)
     assert plan.status == PlanStatus.BUDGET_EXHAUSTED and "time budget" in plan.reason
-    assert plan.nodes_expanded == 1 and cut < whole
+    assert plan.nodes_expanded == 1 and 1 <= cut < whole
     replay(request, plan)
 
 
@@ -147,3 +151,75 @@ def test_no_plan_bound_is_infinite():
     request = DigoutRequest(2, 2, (0, FREE, FREE, FREE), 0, boundary=(False,) * 4)
     plan, lower = plan_with_bound(request, CostWeights())
     assert plan.status == PlanStatus.NO_PLAN and lower == float("inf")
+
+
+def picture(*rows):
+    """A request from rows of ``#`` (a pod), ``.`` (free) and ``T`` (the target, pod 0)."""
+    marks = "".join(rows)
+    occupancy = tuple(FREE if m == "." else 0 if m == "T" else cell + 1 for cell, m in enumerate(marks))
+    return DigoutRequest(len(rows), len(rows[0]), occupancy, 0)
+
+
+# gamma 20: the first plan pushes pods along a route (22); the optimum (15)
+# moves the target into the free cell above it first.
+ESCORT = picture("########", "###.####", "####.###", "####T###", ".#######", "#######.", "########", "###.#.##")
+NO_ROLLOUTS = ((0.75, 1.0, False), (0.25, 10.0, False))
+
+
+def test_rollouts_find_a_better_plan_early(monkeypatch):
+    """A rollout from a state the target entered finds the optimum within
+    20 expansions; A* and the dive alone still return the first plan after
+    300."""
+    w = CostWeights(1, 1, 20)
+    plan = plan_digout(ESCORT, w, max_expansions=20, time_budget_s=600.0)
+    assert plan.status == PlanStatus.BUDGET_EXHAUSTED and plan.cost == 15
+    replay(ESCORT, plan)
+    monkeypatch.setattr(search, "_PHASES", NO_ROLLOUTS)
+    assert plan_digout(ESCORT, w, max_expansions=300, time_budget_s=600.0).cost == 22
+
+
+def test_rollouts_wait_for_one_percent_of_the_budget(monkeypatch):
+    """A search that finishes within 1 % of its expansion budget makes no
+    rollout (one first plan, the search's start), so it returns the plan A*
+    finds; with a budget a hundred times smaller the same search rolls out,
+    and the cost is the same."""
+    request, w = block(5, 5, free={0, 6}, target=12), CostWeights(1, 1, 20)
+    calls = []
+    real = search._fallback
+    monkeypatch.setattr(search, "_fallback", lambda *a: calls.append(1) or real(*a))
+    plan = plan_digout(request, w, max_expansions=2000)
+    assert plan.status == PlanStatus.OK and plan.nodes_expanded == 7 and len(calls) == 1
+    calls.clear()
+    small = plan_digout(request, w, max_expansions=7)  # rollouts from the second expansion on
+    assert small.status == PlanStatus.OK and len(calls) > 1 and small.cost == plan.cost
+
+
+def test_phases_end_at_their_share_of_either_budget():
+    assert search._phase_limits(2000, 10.0, 0.04) == [
+        (20, pytest.approx(10.0004), 1.0, False), (1500, pytest.approx(10.03), 1.0, True), (2000, math.inf, 10.0, True)]
+
+
+class SteadyClock:
+    """``perf_counter`` that moves 0.1 ms per call."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def perf_counter(self):
+        self.now += 1e-4
+        return self.now
+
+
+def test_a_search_the_clock_stops_has_dived(monkeypatch):
+    """The phases follow the time budget when it binds first: a hard search
+    stopped by the clock has changed phase twice (each change reorders the
+    queue once) instead of spending its whole time in A*."""
+    reorders = []
+    monkeypatch.setattr(search, "time", SteadyClock())
+    monkeypatch.setattr(search, "heapq", SimpleNamespace(
+        heappush=heapq.heappush, heappop=heapq.heappop, heapify=lambda h: reorders.append(1) or heapq.heapify(h)))
+    request = dense_request()
+    plan = plan_digout(request, CostWeights(1, 1, 20), max_expansions=10**6, time_budget_s=2.0)
+    assert plan.status == PlanStatus.BUDGET_EXHAUSTED and "time budget" in plan.reason
+    assert len(reorders) == 2 and plan.nodes_expanded < 10**4
+    replay(request, plan)
