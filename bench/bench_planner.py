@@ -22,10 +22,11 @@ depend on the machine load).
 ``--optimum-expansions N`` also plans every request some version stopped
 early again with N expansions (and no time limit to speak of) and adds
 ``over_optimum_mean`` / ``over_optimum_max``: cost over the optimum of the
-stopped plans (``optimum_unknown`` counts those whose optimum N expansions
-did not prove). ``--before PATH`` loads an older ``search.py`` and prints its
-lines too (``"version": "before"``, no bound ratios), planned in the same
-run, just before the current version's (``"version": "after"``).
+stopped plans, ``over_optimum_n``: how many of them cost more than it
+(``optimum_unknown`` counts those whose optimum N expansions did not
+prove). ``--before PATH`` loads an older ``search.py`` and prints its lines
+too (``"version": "before"``), planned in the same run, just before the
+current version's (``"version": "after"``).
 
 ``--ros`` starts ``python -m planner_node.node`` (same budgets, its own DDS
 domain, loopback discovery), sends the same requests to ``/plan_digout`` and
@@ -163,7 +164,8 @@ def quality(results: list[tuple[Plan, float]], optimum: dict[int, float | None])
         line.update(bound_ratio_mean=round(sum(bounds) / len(bounds), 3), bound_ratio_max=round(max(bounds), 3))
     over = [results[i][0].cost / optimum[i] for i in stopped if optimum.get(i)]
     if over:
-        line.update(over_optimum_mean=round(sum(over) / len(over), 3), over_optimum_max=round(max(over), 3))
+        line.update(over_optimum_mean=round(sum(over) / len(over), 3), over_optimum_max=round(max(over), 3),
+                    over_optimum_n=sum(1 for ratio in over if ratio > 1 + 1e-9))
     if optimum:
         line["optimum_unknown"] = sum(1 for i in stopped if i in optimum and optimum[i] is None)
     return line
@@ -339,6 +341,7 @@ def _run(args, sets: list[tuple[dict, list[DigoutRequest]]], budgets: dict[str, 
                         "mode": "ros", **run_case_ros(ros, [replace(r, weights=weights) for r in requests]),
                         "inproc_median_ms": runs["default", "after"][0]["median_ms"]}
                 line["overhead_median_ms"] = round(line["median_ms"] - line["inproc_median_ms"], 3)
+                line["meets_targets"] = meets_targets(line)
                 print(json.dumps(line), flush=True)
 
 

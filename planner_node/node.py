@@ -27,8 +27,8 @@ PARAMS = (
     ParamSpec("max_expansions", MAX_EXPANSIONS, "Search nodes expanded per request (deterministic budget)",
               100, 50_000_000),
     ParamSpec("time_budget_ms", TIME_BUDGET_S * 1000.0, "Wall time per request: a hang guard at the default; "
-              "40 answers within 50 ms on a live floor (docs/planner.md); a plan it cuts short depends on "
-              "machine load", 1.0, 600_000.0),
+              "set 40 to answer within 50 ms on a live floor (docs/planner.md); a plan it cuts short depends "
+              "on machine load", 1.0, 600_000.0),
     ParamSpec("max_lifted", 1, "Pods the search may hold lifted at once, each on its own robot: 1 one at a "
               "time, 2+ the paper's multi-robot model (docs/planner.md)", 1, MAX_LIFTED),
     ParamSpec("service_name", "/plan_digout", "Name of the PlanDigout service", read_only=True),

@@ -32,9 +32,12 @@ Budgets and the dive
 --------------------
 The default expansion budget (:data:`MAX_EXPANSIONS`) is the one that stops
 a hard search on the maps' blocks, so plans do not depend on machine load;
-the time budget (:data:`TIME_BUDGET_S`) guards against hangs. Blocks are at
+the default time budget (:data:`TIME_BUDGET_S`) guards against hangs, about
+ten times later. A small time budget (40 ms for a live floor) binds first
+instead, and then the plans it stops depend on the load. Blocks are at
 most :data:`MAX_CELLS` cells, so the set-up is bounded; the time budget and
-a state budget (memory) are checked between the pods of an expansion.
+a state budget (memory) are checked between the pods of an expansion and
+after a rollout.
 
 The search runs in phases (:data:`_PHASES`), each ending at its share of
 the expansion or the time budget, whichever comes first. A* gets the first
@@ -69,6 +72,7 @@ import math
 import numbers
 import time
 from collections.abc import Callable
+from typing import NamedTuple
 
 from fc_digout.plan import (
     FREE,
@@ -89,11 +93,12 @@ MAX_EXPANSIONS = 2_000
 """Default expansion budget: 0.2-0.5 s of search on a dense 8x8 block in
 CPython (0.1-0.25 ms per expansion once the queue is large, more on a busy
 machine), so the same request gives the same plan whatever the machine
-load. The maps' blocks needed at most 100 expansions (MAP1, MAP2) and 173
-(MAP1_N1)."""
+load. The maps' blocks needed at most 184 expansions (MAP1), 83 (MAP2) and
+601 (MAP1_N1), over rho 1-4 and gamma 0-20 (docs/planner.md)."""
 TIME_BUDGET_S = 5.0
 """Default wall-time budget: a hang guard, about ten times what the
-expansion budget takes; a plan it stops depends on the machine load."""
+expansion budget takes; a plan it stops depends on the machine load. A
+live floor that must be answered within 50 ms sets 0.04 instead."""
 MAX_CELLS = 400
 """Largest block planned (rows * cols): the maps' blocks are N x N with
 N <= 20. Set-up is linear in the cells and an expansion grows with their
@@ -106,15 +111,23 @@ _STATES_PER_EXPANSION = 100
 """The search stops once it has queued this many states per expansion of
 its budget: memory bounded whatever the block (about 450 bytes a state;
 a dense 8x8 block queues 35-40 per expansion)."""
-_PHASES = ((0.01, 1.0, False), (0.74, 1.0, True), (0.25, 10.0, True))
-"""The search's phases: (share of the budgets, weight of h in the queue
-order g + weight * h, rollouts?). Weight 1 is A*; a larger one a dive for
-cheaper complete plans; with rollouts, each expanded state that the target
-entered also tries the first plan from there (see the module docstring).
-Rollouts wait for 1 % of the budget (20 expansions at the default): a search
-that finishes sooner, as most on the maps' blocks do, keeps the plan A*
-finds, and one that runs long is where a rollout's cost (about one
-expansion's) pays."""
+class _Phase(NamedTuple):
+    """One phase of the search: its share of the budgets, the weight of h in
+    the queue order ``g + weight * h`` (1 is A*, more a dive for cheaper
+    complete plans) and whether it makes rollouts (each expanded state that
+    the target entered also tries the first plan from there)."""
+
+    share: float
+    weight: float
+    rollouts: bool
+
+
+_PHASES = (_Phase(0.01, 1.0, False), _Phase(0.74, 1.0, True), _Phase(0.25, 10.0, True))
+"""The search's phases (see the module docstring). Rollouts wait for 1 % of
+the budgets (20 expansions, or 50 ms, at the defaults): a search that
+finishes sooner, as most on the maps' blocks do, keeps the plan A* finds,
+and one that runs long is where a rollout's cost (about one expansion's)
+pays."""
 
 
 def _obstacle_distance(block: Block, occupied: int, target: int, alpha: float, inner: float,
@@ -350,19 +363,17 @@ def _chain(block: Block, occupied: int, cell: int, avoid: int, longest: int) -> 
     return []
 
 
-def _phase_limits(max_expansions: int, started: float,
-                  time_budget_s: float) -> list[tuple[int, float, float, bool]]:
+def _phase_limits(max_expansions: int, started: float, time_budget_s: float) -> list[tuple[int, float, _Phase]]:
     """(expansions at which the phase ends, ``perf_counter`` time at which
-    it ends, its weight, rollouts?) for each of :data:`_PHASES`: a phase
-    ends at its share of either budget, whichever comes first, so a search
-    the time budget stops has had its dive too. The last ends at
-    ``max_expansions`` (its time limit is the deadline, which the search
-    checks itself)."""
+    it ends, the phase) for each of :data:`_PHASES`: a phase ends at its
+    share of either budget, whichever comes first, so a search the time
+    budget stops has had its dive too. The last ends at ``max_expansions``
+    and has no time limit of its own (the search checks the deadline)."""
     limits, share = [], 0.0
-    for part, weight, rollouts in _PHASES:
-        share += part
-        limits.append((math.ceil(max_expansions * share), started + time_budget_s * share, weight, rollouts))
-    limits[-1] = (max_expansions, math.inf, *limits[-1][2:])
+    for phase in _PHASES:
+        share += phase.share
+        limits.append((math.ceil(max_expansions * share), started + time_budget_s * share, phase))
+    limits[-1] = (max_expansions, math.inf, limits[-1][2])
     return limits
 
 
@@ -460,13 +471,16 @@ def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansi
         if g + cost < goal_cost:
             goal_cost, best = g + cost, (key, tail)
 
-    def expand(key: int, g: float, h_parent: float) -> None:
-        """Push the children of one state; raises _Stop between pods and
-        between the target's moves (each computes an h)."""
+    def expand(key: int, g: float, h_parent: float, rollouts: bool) -> None:
+        """Push the children of one state, after a rollout from it if
+        ``rollouts`` and the target just entered it; raises _Stop after the
+        rollout, between pods and between the target's moves (each computes
+        an h)."""
         nonlocal goal_cost, best
         occ, t = key & full, key >> shift
-        if rollouts and key != start and parent[key][0] >> shift != t:  # the target moved here
+        if rollouts and key != start and parent[key][0] >> shift != t:
             roll_out(key, g)
+            check()
         free = full & ~occ
         # Lazy lower bounds for children moving another pod off cell u: freeing
         # one cell lowers SP by at most its weight (``inner``, ``edge`` on the
@@ -488,7 +502,7 @@ def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansi
         rings = rings_of.get(t)
         if rings is None:
             rings = rings_of[t] = [1 << t] + free_layers(block, t, full)
-        for u in [u for ring in rings if ring & liftable for u in cells(ring & liftable)]:
+        for u in (u for ring in rings for u in cells(ring & liftable)):
             if u != t:
                 if relevant >> u & 1:
                     lazy_h = lazy_edge if boundary >> u & 1 else lazy_in
@@ -532,7 +546,7 @@ def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansi
 
     expanded, stopped, lower = 0, "", h_start
     phases = iter(_phase_limits(max_expansions, started, time_budget_s))
-    limit, until, _, rollouts = next(phases)
+    limit, until, phase = next(phases)
     try:
         while heap:
             check()  # also between lazy re-evaluations, each computing an h
@@ -553,12 +567,16 @@ def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansi
             if weight == 1.0:
                 lower = max(lower, f)  # the least f in the queue, up to one tie unit
             if expanded >= limit or time.perf_counter() >= until:
-                limit, until, new_weight, rollouts = next(phases, (0, math.inf, 0.0, False))
-                if not new_weight:
+                following = next(phases, None)
+                if following is None:
                     stopped = f"node budget of {max_expansions} expansions hit"
                     break
-                heap.append(entry)
-                reorder(new_weight)
+                limit, until, phase = following
+                if phase.weight == weight:
+                    heapq.heappush(heap, entry)
+                else:
+                    heap.append(entry)
+                    reorder(phase.weight)
                 continue
             if cancel is not None and cancel():
                 stopped = "cancelled"
@@ -568,7 +586,7 @@ def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansi
             else:
                 dived[key] = g
             expanded += 1
-            expand(key, g, h_parent)
+            expand(key, g, h_parent, phase.rollouts)
             if goal_cost <= lower:  # the best plan meets the lower bound: optimal
                 break
     except _Stop as stop:
@@ -677,7 +695,8 @@ def plan_digout(
     hard search; the time budget is a hang guard (see :data:`MAX_EXPANSIONS`).
     Every stage is bounded (blocks of at most :data:`MAX_CELLS` cells) or
     checks the time budget, so the answer comes within ``time_budget_s``
-    plus a few milliseconds. Never raises on bad input; the status says
+    plus a few milliseconds (one pod's pushes or one rollout, and the
+    write-out). Never raises on bad input; the status says
     what happened:
 
     - OK: ``actions`` is an optimal plan (robot and step assigned).

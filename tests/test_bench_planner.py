@@ -30,7 +30,7 @@ def test_both_profiles_each_case_targets_checked(bench, capsys):
     for d in out:
         assert d["max_expansions"] == 2000 and d["n"] == 4
         assert d["time_budget_s"] == (5.0 if d["profile"] == "default" else 0.04)
-        assert d["meets_targets"] == (d["median_ms"] <= 2.0 and d["p99_ms"] <= 50.0)
+        assert d["meets_targets"] == all(d[key] <= limit for key, limit in bench.TARGETS_MS.items())
 
 
 def test_latency_profile_can_be_skipped_or_set(bench, capsys):

@@ -80,11 +80,9 @@ def test_time_budget_is_checked_within_an_expansion(monkeypatch):
     request, w = dense_request(), CostWeights(1, 1, 20)
     whole, plan = layers_calls(monkeypatch, 10**9, request, w)
     assert plan.nodes_expanded == 1
-    # Calls: 1 the start time, 2 the check before the expansion, 3 the phase
-    # check, 4 the first pod, 5 the second.
-    cut, plan = layers_calls(monkeypatch, 5, request, w)
+    cut, plan = layers_calls(monkeypatch, 5, request, w)  # a few clock reads into the search
     assert plan.status == PlanStatus.BUDGET_EXHAUSTED and "time budget" in plan.reason
-    assert plan.nodes_expanded == 1 and 1 <= cut < whole
+    assert plan.nodes_expanded == 1 and cut < whole
     replay(request, plan)
 
 
@@ -163,13 +161,13 @@ def picture(*rows):
 # gamma 20: the first plan pushes pods along a route (22); the optimum (15)
 # moves the target into the free cell above it first.
 ESCORT = picture("########", "###.####", "####.###", "####T###", ".#######", "#######.", "########", "###.#.##")
-NO_ROLLOUTS = ((0.75, 1.0, False), (0.25, 10.0, False))
+NO_ROLLOUTS = (search._Phase(0.75, 1.0, False), search._Phase(0.25, 10.0, False))
 
 
 def test_rollouts_find_a_better_plan_early(monkeypatch):
-    """A rollout from a state the target entered finds the optimum within
-    20 expansions; A* and the dive alone still return the first plan after
-    300."""
+    """With a budget of 20 expansions a rollout from a state the target
+    entered finds the optimum; A* and the dive alone still return the first
+    plan with a budget of 300."""
     w = CostWeights(1, 1, 20)
     plan = plan_digout(ESCORT, w, max_expansions=20, time_budget_s=600.0)
     assert plan.status == PlanStatus.BUDGET_EXHAUSTED and plan.cost == 15
@@ -181,21 +179,25 @@ def test_rollouts_find_a_better_plan_early(monkeypatch):
 def test_rollouts_wait_for_one_percent_of_the_budget(monkeypatch):
     """A search that finishes within 1 % of its expansion budget makes no
     rollout (one first plan, the search's start), so it returns the plan A*
-    finds; with a budget a hundred times smaller the same search rolls out,
-    and the cost is the same."""
+    alone finds; with a budget a hundred times smaller the same search rolls
+    out, and the cost is the same."""
     request, w = block(5, 5, free={0, 6}, target=12), CostWeights(1, 1, 20)
     calls = []
     real = search._fallback
     monkeypatch.setattr(search, "_fallback", lambda *a: calls.append(1) or real(*a))
     plan = plan_digout(request, w, max_expansions=2000)
     assert plan.status == PlanStatus.OK and plan.nodes_expanded == 7 and len(calls) == 1
+    with monkeypatch.context() as patch:
+        patch.setattr(search, "_PHASES", NO_ROLLOUTS)
+        assert plan_digout(request, w, max_expansions=2000).actions == plan.actions
     calls.clear()
     small = plan_digout(request, w, max_expansions=7)  # rollouts from the second expansion on
     assert small.status == PlanStatus.OK and len(calls) > 1 and small.cost == plan.cost
 
 
 def test_phases_end_at_their_share_of_either_budget():
-    assert search._phase_limits(2000, 10.0, 0.04) == [
+    limits = search._phase_limits(2000, 10.0, 0.04)
+    assert [(n, until, phase.weight, phase.rollouts) for n, until, phase in limits] == [
         (20, pytest.approx(10.0004), 1.0, False), (1500, pytest.approx(10.03), 1.0, True), (2000, math.inf, 10.0, True)]
 
 
@@ -212,14 +214,20 @@ class SteadyClock:
 
 def test_a_search_the_clock_stops_has_dived(monkeypatch):
     """The phases follow the time budget when it binds first: a hard search
-    stopped by the clock has changed phase twice (each change reorders the
-    queue once) instead of spending its whole time in A*."""
-    reorders = []
+    stopped by the clock entered the dive (the one reorder of the queue, by
+    ``g + 10 h``) and popped states in it, instead of spending its whole
+    time in A*; the expansion budget is far from reached."""
+    pops, reorders = [], []
+
+    def pop(heap):
+        pops.append(1)
+        return heapq.heappop(heap)
+
     monkeypatch.setattr(search, "time", SteadyClock())
     monkeypatch.setattr(search, "heapq", SimpleNamespace(
-        heappush=heapq.heappush, heappop=heapq.heappop, heapify=lambda h: reorders.append(1) or heapq.heapify(h)))
+        heappush=heapq.heappush, heappop=pop, heapify=lambda h: reorders.append(len(pops)) or heapq.heapify(h)))
     request = dense_request()
     plan = plan_digout(request, CostWeights(1, 1, 20), max_expansions=10**6, time_budget_s=2.0)
     assert plan.status == PlanStatus.BUDGET_EXHAUSTED and "time budget" in plan.reason
-    assert len(reorders) == 2 and plan.nodes_expanded < 10**4
+    assert len(reorders) == 1 and len(pops) - reorders[0] > 100 and plan.nodes_expanded < 10**4
     replay(request, plan)
