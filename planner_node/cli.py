@@ -144,7 +144,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--beta", type=float, default=defaults.beta, help="lift weight")
     parser.add_argument("--gamma", type=float, default=defaults.gamma, help="dig weight")
     parser.add_argument("--max-expansions", type=int, default=MAX_EXPANSIONS)
-    parser.add_argument("--time-budget", type=float, default=TIME_BUDGET_S, help="seconds")
+    parser.add_argument("--time-budget", type=float, default=TIME_BUDGET_S,
+                        help="seconds (default %(default)s, a hang guard; 0.04 answers within 50 ms)")
     parser.add_argument("--max-lifted", type=int, default=1,
                         help="pods lifted at once, each on its own robot (2+: the multi-robot model)")
     args = parser.parse_args(argv)
