@@ -26,6 +26,7 @@ from esc_tuner_node.tuned import builtin_parameters, builtin_ranges, default_ini
 from esc_tuner_node.tuners import make_tuner
 from fc_digout.plan import CostWeights
 from fc_harness.summary import PARAM_FIELDS, clean, totals
+from fc_harness.weights import WEIGHTS, plan_weights
 from fc_sim_node.floor import Floor, load_floor
 from fc_sim_node.simulation import SimConfig, Simulation, WindowReport
 from planner_node.search import plan_digout
@@ -148,7 +149,12 @@ class RunSpec:
     inside the range of a tuned parameter (ValueError otherwise). ``sim``
     overrides SimConfig fields other than robots, seed, rho and events;
     ``planner`` passes ``max_lifted`` or ``max_expansions`` to the planner
-    (ValueError for another name).
+    (ValueError for another name). ``weights`` sets the plan cost's alpha
+    and beta (fc_harness.weights): ``"count"`` (the default) 1 and 1,
+    ``"seconds"`` the robot-seconds of one SLIDE and one LIFT in this run's
+    kinematics, so that gamma is in seconds too (the map's ``tuning:`` gamma
+    range is measured at count weights: give ``ranges`` and ``gamma0`` in
+    seconds with it, docs/esc.md "Weights in operational units").
     ``method`` is the tuner (esc_tuner_node.tuners.METHODS, seeded by ``seed``;
     ``oracle`` its values, ``{name: raw}``, for method oracle); ``policy``
     "fixed" drives none (the passive tuner, whatever ``method``).
@@ -169,6 +175,7 @@ class RunSpec:
     sim: dict = field(default_factory=dict)  # SimConfig overrides (--sim)
     ranges: dict = field(default_factory=dict)  # tuning range overrides, {name: [lower, upper]}
     planner: dict = field(default_factory=dict)  # plan_digout options: max_lifted, max_expansions
+    weights: str = "count"  # plan-cost alpha, beta: "count" (1, 1) or "seconds" (fc_harness.weights)
 
     def tuning_ranges(self, floor: Floor | None = None) -> dict[str, tuple[float, float]]:
         """[lower, upper] of each built-in parameter for this run (``floor``: the
@@ -213,13 +220,16 @@ def run(spec: RunSpec, progress: Callable[[float, float], None] | None = None,
     assert spec.gamma0 is not None
     settings = EscSettings(**spec.esc)
     seeker = make_tuner(spec.method, spec.parameters(floor), settings, spec.seed, spec.oracle)
-    weights = {"alpha": 1.0, "beta": 1.0, "gamma": spec.gamma0}
     unknown = sorted(set(spec.planner) - {"max_lifted", "max_expansions"})
     if unknown:
         raise ValueError(f"RunSpec.planner: unknown option(s) {', '.join(unknown)}; known: max_lifted, "
                          "max_expansions")
-    sim = Simulation(floor, sim_config(spec.robots, spec.seed, spec.rho0, spec.sim, spec.events),
-                     lambda request: plan_digout(request, CostWeights(**weights), **spec.planner))
+    if spec.weights not in WEIGHTS:
+        raise ValueError(f"RunSpec.weights: must be one of {', '.join(WEIGHTS)}, got {spec.weights!r}")
+    cfg = sim_config(spec.robots, spec.seed, spec.rho0, spec.sim, spec.events)
+    alpha_beta = plan_weights(spec.weights, floor, cfg)
+    weights = {**alpha_beta, "gamma": spec.gamma0}
+    sim = Simulation(floor, cfg, lambda request: plan_digout(request, CostWeights(**weights), **spec.planner))
     active = spec.policy == "esc"
 
     def apply(states) -> None:
@@ -265,6 +275,7 @@ def run(spec: RunSpec, progress: Callable[[float, float], None] | None = None,
     windows += [window_row(r) for r in sim.run_until(end_s)]
     config = dataclasses.asdict(spec)
     config.update(wall_s=time.monotonic() - wall0, warmup_s=settings.warmup_s, mode="in-process",
+                  plan_weights=alpha_beta,  # alpha and beta in use (from ``weights``)
                   ranges={p.name: [p.lower, p.upper] for p in seeker.params},
                   esc_settings=dataclasses.asdict(settings),  # the law's settings, defaults resolved
                   model_version=MODEL_VERSION)

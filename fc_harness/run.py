@@ -33,6 +33,7 @@ from pathlib import Path
 
 from fc_bag.reader import BagError
 from fc_harness.graph import PROFILE_ENVS, Graph, NodeDied, NodeProcess, Respawn, isolated_env
+from fc_harness.weights import WEIGHTS, WEIGHTS_HELP
 from fc_ros.time import to_s
 
 TOPICS = {
@@ -65,6 +66,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--gamma", type=float, default=None,
                     help="initial dig cost; default 0.4 of the map's gamma range (8 on the global [0, 20])")
     ap.add_argument("--tuned", default="gamma,rho", help="comma-separated parameters the tuner moves")
+    ap.add_argument("--weights", choices=WEIGHTS, default=WEIGHTS[0],
+                    help=WEIGHTS_HELP + "; set as planner_node's alpha and beta at start. The map's gamma range "
+                         "is measured at count weights: with seconds give --gamma and --esc gamma.lower/upper "
+                         "in seconds")
     ap.add_argument("--rtf", type=float, default=0.0,
                     help="real-time factor; 0 = as fast as possible, in lockstep with the tuner")
     ap.add_argument("--logout-fraction", type=float, default=0.0, help="RQ4: fraction of stations logging off")
@@ -148,11 +153,38 @@ def map_facts(map_name: str) -> tuple[dict[str, tuple[float, float]], float]:
     return builtin_ranges(floor.tuning_ranges), float(floor.pick_capacity)
 
 
+def planner_params(args: argparse.Namespace, gamma0: float) -> dict[str, float]:
+    """The planner node's start-up parameters: alpha and beta of ``--weights``
+    (fc_harness.weights: 1 and 1, or the robot-seconds of one SLIDE and one
+    LIFT on the map's cells with the simulator's default kinematics, which
+    fc_sim_node takes no parameter to change) and the initial gamma. Raises
+    ValueError for a map that does not load (seconds need its cell size) or a
+    value outside the planner's range (it would refuse it at start-up)."""
+    from fc_harness.weights import plan_weights
+    from fc_sim_node.config import SimConfig
+    from fc_sim_node.floor import FloorError, load_floor
+    from planner_node.node import PARAMS as PLANNER_PARAMS
+
+    floor = None
+    if args.weights != "count":
+        try:
+            floor = load_floor(args.map)
+        except FloorError as err:
+            raise ValueError(f"--weights {args.weights}: {err}") from None
+    params = plan_weights(args.weights, floor, SimConfig(robots=args.robots))
+    params["gamma"] = float(gamma0)
+    for spec in PLANNER_PARAMS:
+        if spec.name in params and (problem := spec.check(params[spec.name])):
+            raise ValueError(f"planner_node (--weights {args.weights}): {problem}")
+    return params
+
+
 def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
     """The graph's nodes and the run's config. The tuner gets the map's tuning
-    ranges as ``<name>.lower``/``.upper`` (``--esc`` overrides them). Raises
-    ValueError when an initial value lies outside its tuned range, or for a
-    bad ``--esc``/``--sim`` name or value."""
+    ranges as ``<name>.lower``/``.upper`` (``--esc`` overrides them), the
+    planner alpha and beta of ``--weights`` (:func:`planner_params`). Raises
+    ValueError when an initial value lies outside its tuned range, for a
+    bad ``--esc``/``--sim`` name or value, or a planner weight out of range."""
     from esc_tuner_node.node import PARAMS as ESC_PARAMS
     from esc_tuner_node.node import tuned_specs
     from esc_tuner_node.tuned import BUILTIN, builtin_parameters, default_initial
@@ -178,6 +210,13 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
                            {n: (esc_params[f"{n}.lower"], esc_params[f"{n}.upper"]) for n in builtin})
     except ValueError as err:
         raise ValueError(f"{args.map}: {err}") from None
+    planner = planner_params(args, gamma0)
+    range_given = {"gamma.lower", "gamma.upper"} <= {p.partition("=")[0] for p in args.esc}
+    if args.weights != "count" and (args.gamma is None or ("gamma" in tuned and not range_given)):
+        print(f"fc-run: warning: --weights {args.weights}: gamma's initial value {gamma0:g} and range "
+              f"[{ranges['gamma'][0]:g}, {ranges['gamma'][1]:g}] are the map's, measured at count weights; give "
+              "them in seconds: --gamma, --esc gamma.lower=... --esc gamma.upper=... "
+              "(docs/esc.md \"Weights in operational units\")", file=sys.stderr)
     sim_params = {
         "run_id": run_id, "map": args.map, "robots": args.robots, "seed": args.seed, "duration_s": args.hours * 3600.0,
         "rho": args.rho, "real_time_factor": args.rtf, "lockstep": args.rtf == 0.0,
@@ -193,12 +232,13 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
                     extra_args=("--out", str(out / "bag"), "--use-sim-time", "--topics",
                                 *(f"{name}:{t}" for name, t in TOPICS.items())),
                     respawn_args=("--append",)),
-        NodeProcess("planner_node", "planner_node.node", {"gamma": gamma0}),
+        NodeProcess("planner_node", "planner_node.node", planner),
         NodeProcess("fc_sim_node", "fc_sim_node.node", sim_params),
         NodeProcess("esc_tuner_node", "esc_tuner_node.node", esc_params),
     ]
     config = {"run_id": run_id, "policy": args.policy, "map": args.map, "robots": args.robots, "hours": args.hours,
               "seed": args.seed, "rho0": args.rho, "gamma0": gamma0, "tuned": tuned, "rtf": args.rtf,
+              "weights": args.weights, "plan_weights": {k: planner[k] for k in ("alpha", "beta")},
               "logout_fraction": args.logout_fraction, "esc": esc_params, "sim": sim_params,
               "warmup_s": float(esc_params.get("warmup_s", 600.0)), "respawn": args.respawn}
     respawn = {name: Respawn(args.respawn_delay_s, args.respawn_max) for name in args.respawn}

@@ -41,3 +41,27 @@ class Kinematics:
         if d >= v * v / a:
             return d / v + v / a
         return 2.0 * math.sqrt(d / a)
+
+
+def operational_weights(kin: Kinematics) -> tuple[float, float]:
+    """The plan cost's ``(alpha, beta)`` in seconds of robot time: what one
+    SLIDE and one LIFT cost a crew robot in this model (fc_sim_node/digout.py,
+    ``step_times``), so that ``alpha * n_slide + beta * n_lift`` is the
+    robot-seconds of a plan's moves inside the block and ``gamma`` is a DIG's
+    cost in the same unit (the paper: alpha and beta "fixed based on
+    operational considerations").
+
+    - ``alpha`` = ``slide_s`` = ``stop_to_stop_s(1) + turn_s``: the lifted
+      pod carried one cell, standstill to standstill, and the robot aligned.
+    - ``beta`` = ``stop_to_stop_s(1) + turn_s + lift_s``: the robot walks one
+      cell under the pods to the pod (the usual distance from where it
+      lowered the one before), turns and lifts it.
+
+    LOWER is left out, as in the paper's cost: a plan lowers every pod it
+    lifts but does not dig or bring out (``n_lower = n_lift - n_dig - 1``),
+    so its ``lower_s`` would only move from ``gamma`` to ``beta``. With the
+    defaults (1.2 m cells, 1.5 m/s, 1 m/s^2, 2 s turn, 1.5 s lift): alpha
+    4.19 s, beta 5.69 s.
+    """
+    walk = kin.stop_to_stop_s(1) + kin.turn_s
+    return kin.slide_s, walk + kin.lift_s

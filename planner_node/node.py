@@ -21,9 +21,12 @@ from planner_node.messages import plan_to_response, request_from_msg
 from planner_node.search import MAX_EXPANSIONS, MAX_LIFTED, TIME_BUDGET_S, plan_with_bound
 
 PARAMS = (
-    ParamSpec("alpha", 1.0, "Cost of one SLIDE", 0.0, 10.0),
-    ParamSpec("beta", 1.0, "Cost of one LIFT", 0.0, 10.0),
-    ParamSpec("gamma", 8.0, "Cost of one DIG (sending a pod to another block)", 0.0, 20.0),
+    ParamSpec("alpha", 1.0, "Cost of one SLIDE: 1 counts actions; fc-run --weights seconds sets its robot-seconds "
+              "(4.19 at the default kinematics, fc_harness/weights.py)", 0.0, 10.0),
+    ParamSpec("beta", 1.0, "Cost of one LIFT: 1 counts actions; fc-run --weights seconds sets its robot-seconds "
+              "(5.69 at the default kinematics)", 0.0, 10.0),
+    ParamSpec("gamma", 8.0, "Cost of one DIG (sending a pod to another block), in the unit of alpha and beta",
+              0.0, 20.0),
     ParamSpec("max_expansions", MAX_EXPANSIONS, "Search nodes expanded per request (deterministic budget)",
               100, 50_000_000),
     ParamSpec("time_budget_ms", TIME_BUDGET_S * 1000.0, "Wall time per request: a hang guard at the default; "

@@ -13,6 +13,7 @@ from esc_tuner_node.tuned import builtin_parameters, builtin_ranges, default_ini
 from fc_harness import run as fc_run
 from fc_harness import tuning_ranges as tr
 from fc_harness.inprocess import RunSpec, run
+from fc_harness.weights import plan_weights
 from fc_sim_node.floor import FloorError, build_floor, load_floor
 
 TUNING = {"gamma": [1.0, 6.0], "rho": [0.5, 3.0]}
@@ -124,7 +125,7 @@ def test_fc_run_passes_the_maps_ranges_to_the_tuner(tiny_map, tmp_path):
     assert (esc["gamma.lower"], esc["gamma.upper"], esc["rho.lower"], esc["rho.upper"]) == (1.0, 6.0, 0.5, 3.0)
     assert esc["gamma.initial"] == 3.0 and config["gamma0"] == 3.0
     nodes = {n.name: n for n in graph.nodes}
-    assert nodes["planner_node"].params == {"gamma": 3.0}
+    assert nodes["planner_node"].params == {"alpha": 1.0, "beta": 1.0, "gamma": 3.0}  # --weights count
     assert nodes["esc_tuner_node"].params["gamma.upper"] == 6.0
     assert fc_run._ranges(config) == {"gamma": [1.0, 6.0], "rho": [0.5, 3.0]}
     # -p on the command line: read-only parameters set at start-up
@@ -182,6 +183,58 @@ def test_the_rule_spans_the_significant_switch_points_plus_the_half_swing():
     assert (r["lower"], r["upper"]) == (1.375, 7.625)
     with pytest.raises(ValueError, match="no switch"):
         tr.gamma_range(GRID, {"share_with_dig": [0.1] * len(GRID), "digs_per_plan": [0.1] * len(GRID)})
+
+
+def test_the_rule_takes_switch_points_off_a_unit_grid_and_reports_the_gaps_against_the_swing():
+    # seconds weights: a 0.1 grid, switches where a slide (4.19 s), a lift (5.69 s), both (9.88 s), two lifts tie
+    grid = tr.parse_grid("0:20:0.1")
+    drops = {41: 0.02, 56: 0.05, 98: 0.1, 113: 0.03, 150: 0.004}  # grid index -> fall just above it
+    share, v = [], 0.3
+    for i in range(len(grid)):
+        share.append(v)
+        v -= drops.get(i, 0.0)
+    r = tr.gamma_range(grid, {"share_with_dig": share, "digs_per_plan": share})
+    assert r["significant_switch_points"] == [4.1, 5.6, 9.8, 11.3]  # 15.0 carries 2.2 %
+    width = (11.3 - 4.1) / 0.8  # 9 s
+    assert (r["lower"], r["upper"]) == (pytest.approx(4.1 - 0.1 * width), pytest.approx(11.3 + 0.1 * width))
+    assert r["swing"] == pytest.approx(2 * 0.1 * width) and r["largest_gap"] == pytest.approx(4.2)
+    # at unit gaps from 1 to 5 the swing (1) spans them just
+    share = step_curve({1.0: 0.02, 2.0: 0.02, 3.0: 0.1, 5.0: 0.04})
+    r = tr.gamma_range(GRID, {"share_with_dig": share, "digs_per_plan": share})
+    assert (r["swing"], r["largest_gap"]) == (1.0, 2.0)
+
+
+def plan(n_dig, n_slide, n_lift, stopped=0):
+    return (n_dig, n_slide, n_lift, stopped)
+
+
+def test_the_switch_spectrum_counts_plan_changes_per_grid_step():
+    grid = [0.0, 0.5, 2.0, 10.0, 10.1]  # uneven: nothing assumes a spacing
+    a, b, c = plan(1, 0, 1), plan(0, 2, 2), plan(0, 4, 3)
+    plans = [
+        [a, a, b, b, b],  # changes in (0.5, 2]
+        [a, b, b, c, c],  # in (0, 0.5] and (2, 10]
+        [a, a, a, plan(1, 0, 1, 1), a],  # only the budget flag moves: no change
+        [a, a, plan(1, 0, 2), plan(1, 0, 2), plan(1, 0, 2)],  # digs the same, one more lift: a change in (0.5, 2]
+        [b] * 5,  # never changes
+    ]
+    s = tr.switch_spectrum(plans, grid)
+    assert s["gamma"] == [0.0, 0.5, 2.0, 10.0] and s["gamma_next"] == [0.5, 2.0, 10.0, 10.1]
+    assert s["changes"] == [1, 2, 1, 0] and s["plan_changes"] == 4 and s["requests"] == 5
+    assert s["change_share"] == [0.25, 0.5, 0.25, 0.0]  # of the 4 changes
+    assert s["request_share"] == [0.2, 0.4, 0.2, 0.0]  # of the 5 requests
+    assert s["requests_changing_share"] == 0.6
+    assert (s["max_switch_share"], s["max_switch_gamma"], s["max_switch_requests_share"]) == (0.5, 0.5, 0.4)
+    assert (s["switch_points"], s["significant_switch_points"]) == (3, 3)
+    # a tie for the largest share: the first step; nothing changes: no gamma
+    s = tr.switch_spectrum([[a, b, b, c, c]], grid)
+    assert (s["max_switch_share"], s["max_switch_gamma"]) == (0.5, 0.0)
+    s = tr.switch_spectrum([[a] * 5], grid)
+    assert (s["plan_changes"], s["max_switch_share"], s["max_switch_gamma"]) == (0, 0.0, None)
+    with pytest.raises(ValueError, match="one plan per grid gamma"):
+        tr.switch_spectrum([[a] * 4], grid)
+    with pytest.raises(ValueError, match="no requests"):
+        tr.switch_spectrum([], grid)
 
 
 def test_the_dither_changes_plans_inside_the_range_but_not_inside_a_narrow_one():
@@ -259,3 +312,37 @@ def test_the_range_tool_writes_json_and_a_plot(tmp_path, local_ray):
     assert result["tuning"]["gamma"][0] < result["tuning"]["gamma"][1]
     assert "--samples 20" in result["command"]
     assert (out / "small5_ranges.png").stat().st_size > 0
+    assert result["weights"] == {"name": "count", "alpha": 1.0, "beta": 1.0}
+    assert result["spectrum"] == here["spectrum"] and result["spectrum"]["plan_changes"] > 0
+
+
+def test_the_range_tool_records_and_replans_at_seconds_weights(monkeypatch):
+    floor = build_floor(SMALL5, "small5.yaml")
+    expected = plan_weights("seconds", floor)
+    asked = []
+    planner = tr.RecordingPlanner
+
+    class Recording(planner):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            asked.append(self.weights)
+
+    monkeypatch.setattr(tr, "RecordingPlanner", Recording)
+    grid = tr.parse_grid("0:30:0.5")
+    point = tr.OperatingPoint(rho=2.0, gamma=9.88, seed=3, weights="seconds")
+    doc = tr.measure(floor, 12, [point], grid, warmup_s=120.0, every=2, samples=30, weights="seconds")
+    assert [(w.alpha, w.beta, w.gamma) for w in asked] == [(expected["alpha"], expected["beta"], 9.88)]
+    assert doc["weights"] == {"name": "seconds", **expected} and doc["points"][0]["weights"] == "seconds"
+    requests, _ = tr.record(floor, 12, point, warmup_s=120.0, every=2, samples=30)
+    assert doc["spectrum"] == tr.switch_spectrum(tr.replan(requests, grid, **expected), grid)
+    assert doc["spectrum"]["plan_changes"] > 0 and "switch spectrum (seconds weights" in tr.spectrum_line(doc)
+    with pytest.raises(ValueError, match="must record at the weights replanned with"):
+        tr.measure(floor, 12, [point], grid, samples=5)
+
+
+def test_the_range_tool_refuses_other_weights(capsys):
+    with pytest.raises(SystemExit) as stop:
+        tr.main(["--weights", "minutes"])
+    assert stop.value.code == 2 and "invalid choice: 'minutes' (choose from 'count', 'seconds')" in \
+        capsys.readouterr().err
+    assert tr.DEFAULT_GRID == {"count": "0:20:0.25", "seconds": "0:60:0.1"}
