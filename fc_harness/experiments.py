@@ -129,7 +129,9 @@ def exp_gamma(a: argparse.Namespace, out: Path) -> None:
     (rho0 = 3, the paper's MAP2 operating point), as a function of the
     initial normalised dig cost; gains over the last 2 h (the paper's RQ3
     measure) and over the run after warm-up, paired by seed, with 95 %
-    intervals. Throughput is normalised by the fixed policy at the first level."""
+    intervals. Beside it the gamma-only ablation (ESC tuning gamma alone, rho
+    held at rho0), so the share of the gain that comes from gamma shows.
+    Throughput is normalised by the fixed policy at the first level."""
     map_name = a.map or "MAP2"
     levels = (0.4, 0.5, 0.6, 0.7, 0.8, 0.9)  # normalised on the map's gamma range
     robots = a.robots[0] if a.robots else 1600
@@ -141,6 +143,7 @@ def exp_gamma(a: argparse.Namespace, out: Path) -> None:
                            rho0=3.0, tuned=("gamma", "rho"), sim=a.sim, esc=a.esc)
             for policy in ("fixed", "esc"):
                 specs[f"table1_g{g:g}_s{seed}_{policy}"] = replace(base, policy=policy)
+            specs[f"table1_g{g:g}_s{seed}_escgamma"] = replace(base, tuned=("gamma",))
     res = run_all(specs, out, a.jobs)
     last2h, warm = max(600.0, a.hours * 3600.0 - 7200.0), 600.0
     ref = np.mean([rate(res[f"table1_g{levels[0]:g}_s{s}_fixed"], last2h) for s in seeds])
@@ -151,22 +154,27 @@ def exp_gamma(a: argparse.Namespace, out: Path) -> None:
                     [rate(res[f"table1_g{g:g}_s{s}_esc"], t_from) for s in seeds])
         f2, e2 = pair(last2h)
         fw, ew = pair(warm)
+        o2 = [rate(res[f"table1_g{g:g}_s{s}_escgamma"], last2h) for s in seeds]
         g2 = mean_ci([gain_pct(x, y) for x, y in zip(e2, f2)])
         gw = mean_ci([gain_pct(x, y) for x, y in zip(ew, fw)])
+        go = mean_ci([gain_pct(x, y) for x, y in zip(o2, f2)])
         gam = [applied_mean(res[f"table1_g{g:g}_s{s}_esc"], "gamma", last2h) for s in seeds]
         rho = [applied_mean(res[f"table1_g{g:g}_s{s}_esc"], "rho", last2h) for s in seeds]
+        gam_only = [applied_mean(res[f"table1_g{g:g}_s{s}_escgamma"], "gamma", last2h) for s in seeds]
         rows.append([g, gamma_at(map_name, g), float(np.mean(f2) / ref), float(np.mean(e2) / ref), *g2, *gw,
-                     float(np.mean(gam)), float(np.mean(rho))])
+                     float(np.mean(gam)), float(np.mean(rho)), *go, float(np.mean(gam_only))])
         data.append({"level": g, "gamma0": gamma_at(map_name, g), "fixed_last2h": f2, "esc_last2h": e2,
                      "fixed_after_warmup": fw, "esc_after_warmup": ew, "gain_last2h": g2, "gain_after_warmup": gw,
-                     "esc_gamma_last2h": gam, "esc_rho_last2h": rho})
+                     "esc_gamma_last2h": gam, "esc_rho_last2h": rho, "esc_gamma_only_last2h": o2,
+                     "gain_gamma_only_last2h": go, "esc_gamma_only_gamma_last2h": gam_only})
     table = md_table(["initial dig cost (normalised)", "gamma0", "fixed (last 2 h)", "ESC (last 2 h)",
                       "gain % last 2 h", "CI lo", "CI hi", "gain % after warm-up", "CI lo", "CI hi",
-                      "ESC gamma (last 2 h)", "ESC rho (last 2 h)"], rows)
+                      "ESC gamma (last 2 h)", "ESC rho (last 2 h)", "gamma-only gain % last 2 h", "CI lo",
+                      "CI hi", "gamma-only ESC gamma (last 2 h)"], rows)
     lo, hi = map_gamma_range(map_name)
-    table += (f"\nDig cost = {lo:g} + level x {hi - lo:g} (the map's gamma range [{lo:g}, {hi:g}]); both "
-              f"parameters adapted; {len(seeds)} paired seeds; normalised by the fixed policy at "
-              f"{levels[0]:g} ({ref:.0f}/h over the last 2 h).\n")
+    table += (f"\nDig cost = {lo:g} + level x {hi - lo:g} (the map's gamma range [{lo:g}, {hi:g}]); ESC adapts "
+              f"both parameters, the gamma-only ablation gamma alone (rho held at 3); {len(seeds)} paired seeds; "
+              f"normalised by the fixed policy at {levels[0]:g} ({ref:.0f}/h over the last 2 h).\n")
     save_results(out, {"rows": data, "reference_rate_per_hour": float(ref), "gamma_range": [lo, hi]}, table,
           f"Dig-cost table: {map_name}, {robots} robots")
 

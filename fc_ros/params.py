@@ -41,6 +41,7 @@ class ParamSpec:
     lower: float | None = None
     upper: float | None = None
     read_only: bool = False
+    choices: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if (self.lower is None) != (self.upper is None):
@@ -48,6 +49,8 @@ class ParamSpec:
 
     def descriptor(self) -> ParameterDescriptor:
         d = ParameterDescriptor(description=self.description, read_only=self.read_only)
+        if self.choices:
+            d.additional_constraints = f"one of {', '.join(self.choices)}"
         if self.lower is None or self.upper is None or isinstance(self.default, (bool, str)):
             return d
         if isinstance(self.default, int):
@@ -61,6 +64,8 @@ class ParamSpec:
 
     def check(self, value: Any) -> str | None:
         """Return why ``value`` is not acceptable, or None."""
+        if self.choices and value not in self.choices:
+            return f"{self.name} must be one of {', '.join(self.choices)}, got {value!r}"
         if isinstance(self.default, float) and isinstance(value, float):
             if not math.isfinite(value):
                 return f"{self.name} must be finite, got {value}"

@@ -10,6 +10,13 @@ from fc_sim_node.floor import Floor, FloorError
 
 SCENARIO_KINDS = ("logout", "login")
 
+PUTAWAY_NAMES = ("edge", "deepest", "popularity")
+"""``SimConfig.putaway``: where a put-away lowers its pod (docs/simulator.md, "Put-away")."""
+BLOCK_CONFLICTS = ("cells", "block")
+"""``SimConfig.block_conflicts``: what keeps a plan and a put-away in one block apart."""
+INITIAL_FLOORS = ("stowed", "random")
+"""``SimConfig.initial_floor``: how the pods stand at t = 0."""
+
 # The paper's RQ4 disturbance happens at a time drawn in 150-250 min.
 RQ4_WINDOW_S = (150 * 60.0, 250 * 60.0)
 
@@ -72,7 +79,12 @@ class SimConfig:
     lanes and crossings (False: straight under the stored pods, sharing
     nothing); ``shuffle_helpers`` has a shuffled put-away's inward shifts done
     by a helper robot from the idle pool (False: by the laden robot itself);
-    ``zipf_s`` is the skew of pod demand. ``direct_lifts`` lifts a target
+    ``zipf_s`` is the skew of pod demand; ``putaway`` the put-away policy
+    (``PUTAWAY_NAMES``); ``block_conflicts`` "cells" lets a plan and
+    put-aways share a block where their cells do not meet, "block" keeps
+    each out of a block the other is using; ``initial_floor`` "stowed" lays
+    each block's pods out as its put-away policy stows them, "random" at
+    random cells. ``direct_lifts`` lifts a target
     already on a boundary cell without asking the planner (its answer under
     any weights, so runs are the same with the A* planner); False asks for
     every target, for tools that record what the planner is asked.
@@ -98,6 +110,9 @@ class SimConfig:
     unladen_in_lanes: bool = True
     shuffle_helpers: bool = True
     direct_lifts: bool = True
+    putaway: str = "popularity"
+    block_conflicts: str = "cells"
+    initial_floor: str = "stowed"
 
     def __post_init__(self) -> None:
         self.events = [ev if isinstance(ev, ScenarioEvent) else ScenarioEvent.from_dict(ev, f"SimConfig.events[{i}]")
@@ -116,6 +131,14 @@ class SimConfig:
         for name in ("unladen_in_lanes", "shuffle_helpers", "direct_lifts"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"SimConfig.{name} must be true or false, got {getattr(self, name)!r}")
+        if self.putaway not in PUTAWAY_NAMES:
+            raise ValueError(f"SimConfig.putaway must be one of {', '.join(PUTAWAY_NAMES)}, got {self.putaway!r}")
+        if self.block_conflicts not in BLOCK_CONFLICTS:
+            raise ValueError(f"SimConfig.block_conflicts must be one of {', '.join(BLOCK_CONFLICTS)}, "
+                             f"got {self.block_conflicts!r}")
+        if self.initial_floor not in INITIAL_FLOORS:
+            raise ValueError(f"SimConfig.initial_floor must be one of {', '.join(INITIAL_FLOORS)}, "
+                             f"got {self.initial_floor!r}")
         if isinstance(self.max_plan_failures, bool) or not (isinstance(self.max_plan_failures, int)
                                                              and self.max_plan_failures >= 1):
             raise ValueError(f"SimConfig.max_plan_failures must be an integer >= 1, got {self.max_plan_failures!r}")

@@ -265,11 +265,13 @@ class Digouts:
         while i < len(pending) and fleet.idle_count:
             req = pending[i]
             b = st.pod_block[req.pod]
-            if b == NOT_STORED or st.locked[b] or st.inbound[b] or st.retry_at[b] > now:
+            if b == NOT_STORED or st.locked[b] or st.retry_at[b] > now or \
+                    (st.inbound[b] and (st.awaiting_inbound[b] or not st.cell_conflicts)):
                 i += 1
                 continue
             if self._start_plan(req):
                 self._stations.unpend(req)
+                self._metrics.dispatched(req)
             else:
                 i += 1
 
@@ -326,9 +328,19 @@ class Digouts:
             self._metrics.planner_failures["INVALID_PLAN"] += 1
             self._plan_failed(req)
             return False
+        st = self._storage
+        if st.cell_conflicts:
+            cells = frozenset(c for step in checked.steps for m in step for c in (m.src, m.dst))
+            if not cells.isdisjoint(st.reserved[req.block]):
+                # It needs a cell reserved for a pod on its way in: plan again once one is lowered.
+                st.awaiting_inbound[req.block] = True
+                self._metrics.plans_deferred += 1
+                return False
+            st.busy[req.block] = cells
+            st.reach[req.block] = None
         req.n_dig, req.n_slide = checked.n_dig, checked.n_slide
         self._metrics.plans_started += 1
-        self._storage.locked[req.block] = True
+        st.locked[req.block] = True
         run = PlanRun(req, req.block, checked)
         self.runs[req.id] = run
         home = self._storage.home_node[req.block]
@@ -449,6 +461,7 @@ class Digouts:
         st.occ[b][cell] = FREE
         st.pod_block[req.pod] = NOT_STORED
         st.locked[b] = False
+        st.busy[b] = frozenset()
         st.reach[b] = None
         self.dirty = True
         for i, other in enumerate(run.crew):

@@ -46,18 +46,26 @@ class StationGoal:
 class StoreGoal:
     """Carry a pod to reserved ``cell`` of ``block``, entering by ``exit``.
 
-    ``shift`` is empty for an edge cell; for a shuffled put-away it is the
-    line of cells from the reserved inner cell to the edge whose pods shift
-    one cell inward first. ``last_leg`` is set once the robot is on the side
-    lane into the block; ``helper`` is the robot doing the shifts, or -1.
+    ``shift`` is empty but for a shuffled put-away, where it is the line of
+    cells from the reserved inner cell to the edge whose pods shift one cell
+    inward first. ``path`` is empty when ``cell`` is the edge cell the robot
+    enters by; otherwise it is the walk through free cells from that edge
+    cell to ``cell``, both included. ``last_leg`` is set once the robot is on
+    the side lane into the block; ``helper`` is the robot doing the shifts,
+    or -1.
     """
 
     block: int
     cell: int
     exit: BlockExit
     shift: tuple[int, ...]
+    path: tuple[int, ...] = ()
     last_leg: bool = False
     helper: int = -1
+
+    def cells(self) -> tuple[int, ...]:
+        """The block cells the put-away needs until the pod is lowered."""
+        return self.shift or self.path or (self.cell,)
 
 
 @dataclass(slots=True)

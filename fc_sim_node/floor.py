@@ -119,6 +119,8 @@ class Floor:
     node_in: list[list[int]] = field(default_factory=list)   # segments ending at each crossing
     block_exits: list[list[list[BlockExit]]] = field(default_factory=list)
     boundary: tuple[bool, ...] = ()
+    depth: tuple[int, ...] = ()                  # local cell -> ring from the block's edge (0: edge cell)
+    neighbours: tuple[tuple[int, ...], ...] = ()  # local cell -> adjacent local cells
     _next_seg: dict[int, list[int]] = field(default_factory=dict, repr=False)
     _hops: dict[int, list[int]] = field(default_factory=dict, repr=False)
 
@@ -407,6 +409,9 @@ def _build_lanes(floor: Floor, ox: int, oy: int) -> None:
     floor.block_origin = [(ox + c * pitch, oy + r * pitch) for r in range(floor.block_rows)
                           for c in range(floor.block_cols)]
     floor.boundary = tuple(r in (0, n - 1) or c in (0, n - 1) for r in range(n) for c in range(n))
+    floor.depth = tuple(min(r, c, n - 1 - r, n - 1 - c) for r in range(n) for c in range(n))
+    floor.neighbours = tuple(tuple(rr * n + cc for rr, cc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1))
+                                   if 0 <= rr < n and 0 <= cc < n) for r in range(n) for c in range(n))
     for b in range(floor.n_blocks):
         r, c = divmod(b, floor.block_cols)
         sw, se = r * ncx + c, r * ncx + c + 1

@@ -8,7 +8,8 @@ single-file (no overtaking): a robot that reaches the end behind one that
 has not left waits behind it. A crossing passes one robot per
 ``crossing_s``. A robot that has waited ``deadlock_timeout_s`` enters at
 once, over capacity if the segment is still full (back-off, counted as a
-deadlock recovery), so no wait chain lasts for ever.
+deadlock recovery), so no wait chain lasts for ever. Waits at a mouth are
+counted for the regime report (``Metrics.crossing_change``), changing no event.
 
 Unladen robots (digout crews, shuffle helpers) drive to a block through the
 lanes too, sharing segments and crossings with laden ones (``send_unladen``);
@@ -89,6 +90,7 @@ class Lanes:
         fleet.moving[r] = False
         fleet.wait_token[r] += 1
         segment.waiters.append((r, cells, crossing))
+        self._metrics.crossing_change(1)
         self._events.push(self._events.now + self.deadlock_timeout_s, _WAIT_TIMEOUT, r, (seg, fleet.wait_token[r]))
 
     def _enter(self, r: int, seg: int, cells: int, crossing: bool) -> None:
@@ -129,6 +131,7 @@ class Lanes:
         waiters = segment.waiters
         while waiters and segment.has_room():
             r, cells, crossing = waiters.popleft()
+            self._metrics.crossing_change(-1)
             self._fleet.waiting[r] = False
             self._enter(r, seg, cells, crossing)
 
@@ -142,6 +145,7 @@ class Lanes:
         for i, (wr, cells, crossing) in enumerate(segment.waiters):
             if wr == r:
                 del segment.waiters[i]
+                self._metrics.crossing_change(-1)
                 fleet.waiting[r] = False
                 self._metrics.deadlock_recoveries += 1
                 self._enter(r, seg, cells, crossing)

@@ -3,6 +3,15 @@
 Integrals (robots in lanes, stations online, requests outstanding) are
 advanced whenever their integrand is about to change, so means over any
 span are exact. A window ``[t_start, t_end)`` closes every ``window_s``.
+
+Two counters feed the regime report (:mod:`fc_sim_node.regime`) and no
+event: the dispatch wait (request issue to its plan start or direct lift,
+summed over the requests dispatched) and the crossing wait (robot-seconds
+robots spend queued at a lane segment's mouth, from ``request_segment``
+queueing them to their entry by a wake or the deadlock back-off, an
+integral like the lanes', and the number of such waits begun). They are
+kept as run totals (``regime_totals``) and per open window
+(``regime_window``); neither is in ``WindowReport`` or the summary.
 """
 
 from __future__ import annotations
@@ -56,6 +65,20 @@ class StationSnapshot:
     utilisation: float
 
 
+@dataclass(frozen=True)
+class RegimeCounters:
+    """The regime report's counters over a span (a run so far, or the open
+    window so far); integrals up to now, read without advancing them."""
+
+    t_start: float
+    t_end: float
+    dispatch_wait_s: float      # summed over the requests dispatched in the span
+    dispatches: int
+    crossing_wait_s: float      # robot-seconds queued at lane segment mouths in the span
+    crossing_waits: int         # waits begun in the span
+    robots_waiting_at_crossings: int  # queued at a segment mouth now
+
+
 @dataclass
 class _Tally:
     """Sums over the open window."""
@@ -69,6 +92,10 @@ class _Tally:
     lane_area: float = 0.0       # robot-seconds in lanes
     online_area: float = 0.0     # station-seconds online
     station_completed: list[int] = field(default_factory=list)
+    dispatch_wait_s: float = 0.0  # issue to plan start / direct lift, summed over requests dispatched
+    dispatches: int = 0
+    crossing_wait_area: float = 0.0  # robot-seconds queued at lane segment mouths
+    crossing_waits: int = 0          # such waits begun
 
     def __post_init__(self) -> None:
         self.station_completed = [0] * self.n_stations
@@ -92,6 +119,7 @@ class Metrics:
         self.deadlock_recoveries = 0
         self.cancelled = self.retargeted = self.redirected = 0
         self.plans_started = 0
+        self.plans_deferred = 0  # plans that needed a cell reserved for a pod on its way in (cell conflicts)
         self.digs = self.slides = 0
         self.shuffled_putaways = self.putaway_slides = self.shuffles_no_idle_helper = 0
         self.lane_robots = 0
@@ -100,6 +128,12 @@ class Metrics:
         self.online_area = 0.0
         self._online_last = 0.0
         self.outstanding_area = 0.0
+        self.dispatch_wait_s = 0.0
+        self.dispatches = 0
+        self.crossing_waiting = 0       # robots queued at a lane segment mouth now
+        self.crossing_wait_area = 0.0   # robot-seconds of such waits
+        self.crossing_waits = 0         # waits begun
+        self._crossing_last = 0.0
         self.window_start = 0.0
         self.window = _Tally(len(floor.stations))
 
@@ -127,9 +161,30 @@ class Metrics:
         self.outstanding_area += self._stations.outstanding_total * dt
         self._online_last = now
 
+    def crossing_change(self, delta: int) -> None:
+        """Robots queued at lane segment mouths change by ``delta`` now (+1 counts a wait begun)."""
+        now = self._events.now
+        dt = now - self._crossing_last
+        self.crossing_wait_area += self.crossing_waiting * dt
+        self.window.crossing_wait_area += self.crossing_waiting * dt
+        self._crossing_last = now
+        self.crossing_waiting += delta
+        if delta > 0:
+            self.crossing_waits += delta
+            self.window.crossing_waits += delta
+
     def flush(self) -> None:
         self.lane_change(0)
         self.online_change()
+        self.crossing_change(0)
+
+    def dispatched(self, req: Request) -> None:
+        """``req`` left the dispatcher's queue now: its plan started (or its direct lift)."""
+        wait_s = self._events.now - req.t_issued
+        self.dispatch_wait_s += wait_s
+        self.dispatches += 1
+        self.window.dispatch_wait_s += wait_s
+        self.window.dispatches += 1
 
     def retrieval_done(self, s: int, pick_start: float, req: Request) -> None:
         """Station ``s`` finished the pick of ``req`` (begun at ``pick_start``)."""
@@ -178,6 +233,29 @@ class Metrics:
         self._events.push(t1 + self.window_s, EventKind.WINDOW)
         return report
 
+    def regime_totals(self) -> RegimeCounters:
+        """The regime counters of the run so far (nothing is advanced)."""
+        now = self._events.now
+        open_s = self.crossing_waiting * (now - self._crossing_last)
+        return RegimeCounters(0.0, now, self.dispatch_wait_s, self.dispatches, self.crossing_wait_area + open_s,
+                              self.crossing_waits, self.crossing_waiting)
+
+    def areas_now(self) -> tuple[float, float, float]:
+        """Robot-seconds in lanes, station-seconds online and request-seconds
+        outstanding of the run so far, up to now (nothing is advanced)."""
+        now = self._events.now
+        lane = self.lane_area + self.lane_robots * (now - self._lane_last)
+        dt = now - self._online_last
+        online = self.online_area + sum(self._stations.online) * dt
+        return lane, online, self.outstanding_area + self._stations.outstanding_total * dt
+
+    def regime_window(self) -> RegimeCounters:
+        """The regime counters of the open window so far (reset when it closes)."""
+        now, w = self._events.now, self.window
+        open_s = self.crossing_waiting * (now - self._crossing_last)
+        return RegimeCounters(self.window_start, now, w.dispatch_wait_s, w.dispatches,
+                              w.crossing_wait_area + open_s, w.crossing_waits, self.crossing_waiting)
+
     def station_states(self) -> list[StationSnapshot]:
         st, now = self._stations, self._events.now
         out = []
@@ -207,7 +285,8 @@ class Metrics:
             "lane_occupancy": self.lane_area / (f.lane_capacity * t) if t > 0 else 0.0,
             "mean_requests_outstanding": self.outstanding_area / t if t > 0 else 0.0,
             "robot_state_share": dict(zip(STATE_NAMES, shares)),
-            "plans_started": self.plans_started, "digs": self.digs, "slides": self.slides,
+            "plans_started": self.plans_started, "plans_deferred": self.plans_deferred,
+            "digs": self.digs, "slides": self.slides,
             "planner_calls": self.planner_calls, "direct_lifts": self.direct_lifts, "planner_ms": self.planner_ms,
             "planner_failures": dict(sorted(self.planner_failures.items())),
             "last_planner_exception": self.last_planner_exception,

@@ -60,6 +60,7 @@ from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
 from fc_ros.run_id import RunFilter
 from fc_ros.time import to_msg, to_s
 from fc_sim_node import checkpoint
+from fc_sim_node.config import BLOCK_CONFLICTS, INITIAL_FLOORS, PUTAWAY_NAMES
 from fc_sim_node.floor import FloorError, load_floor
 from fc_sim_node.floor_view import floor_markers
 from fc_sim_node.simulation import ScenarioEvent, SimConfig, Simulation, WindowReport
@@ -103,6 +104,13 @@ PARAMS = (
     ParamSpec("shuffle_helpers", True, "Model: a helper robot does a shuffled put-away's shifts", read_only=True),
     ParamSpec("zipf_s", 0.5, "Model: skew of pod demand (Zipf exponent over pod popularity)", 0.0, 5.0,
               read_only=True),
+    ParamSpec("putaway", SimConfig.putaway, "Model: where put-away lowers a pod: edge cell, deepest reachable "
+              "cell, or by popularity (fast movers near the edge)", read_only=True, choices=PUTAWAY_NAMES),
+    ParamSpec("block_conflicts", SimConfig.block_conflicts, "Model: a plan and put-aways share a block where "
+              "their cells do not meet (cells), or keep out of each other's block (block)", read_only=True,
+              choices=BLOCK_CONFLICTS),
+    ParamSpec("initial_floor", SimConfig.initial_floor, "Model: pods at start stand as the put-away policy "
+              "stows them (stowed) or at random cells (random)", read_only=True, choices=INITIAL_FLOORS),
 )
 
 
@@ -161,7 +169,9 @@ class SimNode(Node):
             raise StartupError(str(err)) from err
         config = SimConfig(robots=p["robots"], seed=p["seed"], rho=p["rho"], window_s=p["window_s"],
                            events=scenario_events(p), unladen_in_lanes=p["unladen_in_lanes"],
-                           shuffle_helpers=p["shuffle_helpers"], zipf_s=p["zipf_s"])
+                           shuffle_helpers=p["shuffle_helpers"], zipf_s=p["zipf_s"],
+                           putaway=p["putaway"], block_conflicts=p["block_conflicts"],
+                           initial_floor=p["initial_floor"])
         self._p = p
         self._loop: dict = {}  # the run loop's next instants, from a checkpoint
         self._resumed = False  # until the first sync point after a resume
@@ -195,7 +205,8 @@ class SimNode(Node):
 
     # --- checkpoints -------------------------------------------------------
     _RUN_KEYS = ("map", "robots", "seed", "duration_s", "window_s", "lockstep", "sync_period_s", "clock_period_s",
-                 "logout_fraction", "logout_time_s", "login_time_s", "unladen_in_lanes", "shuffle_helpers", "zipf_s")
+                 "logout_fraction", "logout_time_s", "login_time_s", "unladen_in_lanes", "shuffle_helpers", "zipf_s",
+                 "putaway", "block_conflicts", "initial_floor")
     """The settings a checkpoint must share with the run that resumes it."""
 
     def _resume(self, floor) -> Simulation:

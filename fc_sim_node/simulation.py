@@ -41,7 +41,7 @@ from fc_sim_node.lanes import Lanes
 from fc_sim_node.metrics import Metrics, StationSnapshot, WindowReport
 from fc_sim_node.resource import LaneSegment, QueueSpace
 from fc_sim_node.stations import Stations
-from fc_sim_node.storage import NearestBlockPutAway, PutAwayPolicy, Storage
+from fc_sim_node.storage import PUTAWAY_POLICIES, NearestBlockPutAway, PutAwayPolicy, Storage
 
 Trace = Callable[[float, EventKind, Any, Any], None]
 
@@ -70,7 +70,9 @@ class Simulation:
         self.kinematics = Kinematics(floor.cell_m, config.speed_m_s, config.accel_m_s2, config.turn_s,
                                      config.lift_s, config.lower_s)
         self.storage = Storage(floor, config.zipf_s, random.Random(f"{seed}:pods"),
-                               putaway or NearestBlockPutAway(floor), config.shuffle_helpers)
+                               putaway or PUTAWAY_POLICIES[config.putaway](floor), config.shuffle_helpers,
+                               config.block_conflicts == "cells",
+                               random.Random(f"{seed}:stow") if config.initial_floor == "stowed" else None)
         self.fleet = Fleet(floor, config.robots)
         self.metrics = Metrics(floor, self.events, self.fleet, config.window_s)
         self.lanes = Lanes(floor, self.events, self.kinematics, self.fleet, self.metrics, config.deadlock_timeout_s,
@@ -141,6 +143,8 @@ class Simulation:
         close_window = self.metrics.close_window
         heappop = heapq.heappop
         n = 0
+        if digouts.dirty:  # requests issued before any event (at start, on set_rho or a login)
+            digouts.dispatch()
         while heap and heap[0][0] <= t_s:
             t, _, kind, a, b = heappop(heap)
             q.now = t
@@ -250,6 +254,19 @@ class Simulation:
                 assert r in crew or r in helpers, f"robot {r} is {fleet.state[r].name} for no plan or shuffle"
             elif fleet.state[r] == RobotState.IDLE:
                 assert r in fleet.idle_at[fleet.node[r]], f"idle robot {r} not in the idle pool"
+        # Each put-away on its way holds its cells; they stay free (but a shuffle's line) until it lowers its pod,
+        # and no running plan uses them.
+        reserved: list[set[int]] = [set() for _ in range(f.n_blocks)]
+        inbound = [0] * f.n_blocks
+        for g in fleet.goal:
+            if type(g) is StoreGoal:
+                cells = set(g.cells())
+                assert cells.isdisjoint(reserved[g.block]), f"a cell of block {g.block} reserved twice"
+                assert all(st.occ[g.block][k] == FREE for k in (g.shift[:1] or g.cells())), "reserved cell taken"
+                assert cells.isdisjoint(st.busy[g.block]), f"a plan in block {g.block} uses a reserved cell"
+                reserved[g.block] |= cells
+                inbound[g.block] += 1
+        assert reserved == st.reserved and inbound == st.inbound, "reservations out of date"
         for space in stations.space:
             assert len(space.users) <= space.capacity, "station queue space overfull"
         # Every request issued is pending, being dug out, on its way, or presented.
@@ -279,7 +296,7 @@ __all__ = ["STATE_NAMES", "NearestBlockPutAway", "Planner", "PutAwayPolicy", "Sc
            "StationSnapshot", "WindowReport", "rq4_events"]
 
 
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2
 """Bumped whenever the simulator's state changes shape."""
 
 

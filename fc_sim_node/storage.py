@@ -5,9 +5,11 @@ Blocks are ``size x size`` cells; ``occ[b][k]`` is the pod on local cell
 of its block, on a robot) has block ``NOT_STORED``.
 
 Put-away (a picked or dug pod going back to storage) is a policy injected
-like the planner: ``PutAwayPolicy.choose`` reserves a cell and returns the
-robot's ``StoreGoal``. The default, ``NearestBlockPutAway``, is the model's
-rule (docs/simulator.md, "Put-away").
+like the planner: ``PutAwayPolicy.choose`` reserves cells and returns the
+robot's ``StoreGoal``. ``PUTAWAY_POLICIES`` names the built-in ones
+(``putaway_policy``; docs/simulator.md, "Put-away"): a laden robot enters a
+block by a free edge cell and reaches only the cells joined to it through
+free cells.
 """
 
 from __future__ import annotations
@@ -15,7 +17,9 @@ from __future__ import annotations
 import bisect
 import collections
 import functools
+import itertools
 import random
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 from fc_digout.plan import FREE
@@ -37,15 +41,19 @@ NOT_STORED = -1
 
 _STORED = EventKind.STORED
 
+Inward = Callable[[int], tuple[int, tuple[int, ...]]]
+"""From the edge cell a put-away enters by: the cell to lower the pod on, and the walk there."""
+
 
 class PutAwayPolicy(Protocol):
     """Chooses where a laden robot stores its pod."""
 
-    def choose(self, storage: Storage, from_node: int, exclude: int | None) -> StoreGoal | None:
-        """Reserve a cell (never in block ``exclude``) for a robot at crossing
-        ``from_node`` and return its goal, or None when no cell can be had now.
-        The goal must come from ``storage.reserve``, which marks the cell
-        reserved and counts the pod inbound (``on_stored`` undoes both)."""
+    def choose(self, storage: Storage, from_node: int, exclude: int | None, pod: int) -> StoreGoal | None:
+        """Reserve a cell (never in block ``exclude``) for ``pod``, carried by
+        a robot at crossing ``from_node``, and return its goal, or None when
+        no cell can be had now. The goal must come from ``storage.reserve``,
+        which marks its cells reserved and counts the pod inbound
+        (``on_stored`` undoes both)."""
         ...
 
 
@@ -67,11 +75,12 @@ class Storage:
     """
 
     def __init__(self, floor: Floor, zipf_s: float, rng: random.Random, policy: PutAwayPolicy,
-                 shuffle_helpers: bool = True):
+                 shuffle_helpers: bool = True, cell_conflicts: bool = False, stow_rng: random.Random | None = None):
         f = floor
         self.floor = f
         self.policy = policy
         self.shuffle_helpers = shuffle_helpers
+        self.cell_conflicts = cell_conflicts
         self.rng = rng
         n_cells, per_block = f.cells_per_block, f.pods_per_block
         self.occ: list[list[int]] = []
@@ -95,15 +104,48 @@ class Storage:
         self.retry_at = [0.0] * f.n_blocks        # planner back-off ends
         self.reach: list[list[int] | None] = [None] * f.n_blocks   # free edge cells, None when stale
         self.reserved: list[set[int]] = [set() for _ in range(f.n_blocks)]
+        # With cell_conflicts: the cells a running plan uses, and blocks whose
+        # planned request needs cells reserved for pods on their way in.
+        self.busy: list[frozenset[int]] = [frozenset()] * f.n_blocks
+        self.awaiting_inbound = [False] * f.n_blocks
         ranked = list(range(pod))
         rng.shuffle(ranked)
         self._pod_by_rank = ranked
+        self.pod_rank = [0] * pod
+        for k, p in enumerate(ranked):
+            self.pod_rank[p] = k
         acc, self._zipf_cum = 0.0, []
         for k in range(pod):
             acc += 1.0 / (k + 1) ** zipf_s
             self._zipf_cum.append(acc)
         self.home_node = [f.block_exits[b][0][0].node for b in range(f.n_blocks)]
         self.waiting: collections.deque[_WaitingPutAway] = collections.deque()
+        if stow_rng is not None:
+            for b in range(f.n_blocks):
+                self._stow(b, stow_rng)
+
+    def _stow(self, b: int, rng: random.Random) -> None:
+        """Lay block ``b``'s pods out again as its put-away policy would have
+        stowed them into the empty block, one by one in a random order, each
+        from a random free edge cell (the policy's ``inward``, when it has
+        one; a pod that reaches no free cell takes the deepest free one)."""
+        occ, depth = self.occ[b], self.floor.depth
+        pods = [p for p in occ if p != FREE]
+        rng.shuffle(pods)
+        occ[:] = [FREE] * len(occ)
+        inward_of = getattr(self.policy, "inward", None)
+        for pod in pods:
+            self.reach[b] = None
+            entries = self.edge_cells(b)
+            if entries:
+                entry = entries[rng.randrange(len(entries))]
+                inward = inward_of(self, b, pod) if inward_of is not None else None
+                cell = inward(entry)[0] if inward is not None else entry
+            else:
+                cell = max((k for k, p in enumerate(occ) if p == FREE), key=depth.__getitem__)
+            occ[cell] = pod
+            self.pod_cell[pod] = cell
+        self.reach[b] = None
 
     def connect(self, events: EventQueue, kin: Kinematics, fleet: Fleet, lanes: Lanes,
                 stations: Stations, digouts: Digouts, metrics: Metrics) -> None:
@@ -128,23 +170,44 @@ class Storage:
         edge), cached in ``reach`` until the block changes."""
         cells = self.reach[b]
         if cells is None:
-            occ, res, bnd = self.occ[b], self.reserved[b], self.floor.boundary
-            cells = self.reach[b] = [k for k in range(len(occ)) if bnd[k] and occ[k] == FREE and k not in res]
+            occ, res, busy, bnd = self.occ[b], self.reserved[b], self.busy[b], self.floor.boundary
+            cells = self.reach[b] = [k for k in range(len(occ))
+                                     if bnd[k] and occ[k] == FREE and k not in res and k not in busy]
         return cells
 
-    def reserve(self, b: int, cells: list[int], from_node: int, shift: tuple[int, ...] = ()) -> StoreGoal:
+    def reachable(self, b: int, entry: int) -> dict[int, int]:
+        """The free cells of block ``b`` a laden robot reaches from edge cell
+        ``entry`` through free cells that nothing else holds (reserved for
+        another put-away, or used by the running plan), each with the cell
+        it is reached from (``entry``: -1), nearest first."""
+        occ, res, busy, near = self.occ[b], self.reserved[b], self.busy[b], self.floor.neighbours
+        parent = {entry: -1}
+        frontier = collections.deque([entry])
+        while frontier:
+            k = frontier.popleft()
+            for nb in near[k]:
+                if nb not in parent and occ[nb] == FREE and nb not in res and nb not in busy:
+                    parent[nb] = k
+                    frontier.append(nb)
+        return parent
+
+    def reserve(self, b: int, cells: list[int], from_node: int, shift: tuple[int, ...] = (),
+                inward: Inward | None = None) -> StoreGoal:
         """Reserve one of ``cells`` (free edge cells) of block ``b``, the one
         nearest ``from_node`` by lane, or, with a ``shift`` line from a free
-        inner cell to the edge, that inner cell; return the robot's goal."""
+        inner cell to the edge, that inner cell; return the robot's goal.
+        ``inward(entry)``, when given, picks the cell behind the chosen edge
+        cell ``entry`` and the walk there (``StoreGoal.path``)."""
         f = self.floor
         entries = [shift[-1]] if shift else cells
         entry, ex = min(((k, e) for k in entries for e in f.block_exits[b][k]),
                         key=lambda ke: (f.hops(from_node, ke[1].node) * f.pitch + ke[1].cells, ke[0]))
-        cell = shift[0] if shift else entry
-        self.reserved[b].add(cell)
+        cell, path = (shift[0], ()) if shift else inward(entry) if inward is not None else (entry, ())
+        goal = StoreGoal(b, cell, ex, shift, path)
+        self.reserved[b].update(goal.cells())
         self.inbound[b] += 1
         self.reach[b] = None
-        return StoreGoal(b, cell, ex, shift)
+        return goal
 
     # ------------------------------------------------------- put-away trips
 
@@ -152,7 +215,7 @@ class Storage:
         """Send laden robot ``r`` to a put-away cell and on its way: from
         ``from_cell`` of ``from_block`` when given (a dug pod), else from its
         crossing. With no cell to be had it waits where it is until one frees."""
-        goal = self.policy.choose(self, from_node, from_block)
+        goal = self.policy.choose(self, from_node, from_block, self._fleet.pod[r])
         if goal is None:
             self.waiting.append(_WaitingPutAway(r, from_node, from_block, from_cell))
             return
@@ -179,6 +242,8 @@ class Storage:
         lower_s = kin.accel_pen_s + kin.turn_s + kin.lower_s
         if not goal.shift:
             fleet.xy[r] = self.floor.cell_xy(goal.block, goal.cell)
+            if goal.path:
+                lower_s += walk_s(goal.path, kin)
             self._events.push(self._events.now + lower_s, _STORED, r, 0)
             return
         # Each inward shift is a lift, a slide and a lower in the block.
@@ -207,7 +272,7 @@ class Storage:
         b, cell, shift = goal.block, goal.cell, goal.shift
         pod = fleet.pod[r]
         occ = self.occ[b]
-        self.reserved[b].discard(cell)
+        self.reserved[b].difference_update(goal.cells())
         if shift:
             for into, out in zip(shift, shift[1:]):
                 moved = occ[out]
@@ -233,24 +298,35 @@ class Storage:
             req.block = b
         if self.inbound[b] == 0 and self.demand[b]:
             self._digouts.dirty = True
+        if self.awaiting_inbound[b]:
+            self.awaiting_inbound[b] = False
+            self._digouts.dirty = True
         if self.waiting:
             self.retry_waiting()
 
 
 class NearestBlockPutAway:
-    """The nearest block (lane hops from the robot) with no plan running and
-    a free edge cell, preferring blocks with no pending request; there, the
-    edge cell nearest by lane. With no free edge cell on the floor, a
-    shuffled put-away into the nearest block with no plan and no pod on its
-    way in: the pods between its shallowest free cell and the edge shift one
-    cell inward, and the pod is lowered on the edge cell that frees."""
+    """Put-away ``edge``: the nearest block (lane hops from the robot) with a
+    free edge cell and no plan running (with cell conflicts: a free edge cell
+    the running plan does not use), preferring blocks with no pending
+    request; there, the edge cell nearest by lane. With no free edge cell on
+    the floor, a shuffled put-away into the nearest block with no plan and no
+    pod on its way in: the pods between its shallowest free cell and the edge
+    shift one cell inward, and the pod is lowered on the edge cell that frees.
+
+    Subclasses choose the cell behind the edge cell (``inward``)."""
 
     def __init__(self, floor: Floor):
         self.floor = floor
         self._blocks_by_node: dict[int, list[int]] = {}
         self._hole_paths = [hole_path(k, floor.size) for k in range(floor.cells_per_block)]
 
-    def choose(self, storage: Storage, from_node: int, exclude: int | None) -> StoreGoal | None:
+    def inward(self, storage: Storage, b: int, pod: int) -> Inward | None:
+        """How ``pod`` goes on from the edge cell it enters block ``b`` by
+        (``Storage.reserve``); None: it is lowered on that edge cell."""
+        return None
+
+    def choose(self, storage: Storage, from_node: int, exclude: int | None, pod: int) -> StoreGoal | None:
         f = self.floor
         order = self._blocks_by_node.get(from_node)
         if order is None:
@@ -258,19 +334,21 @@ class NearestBlockPutAway:
             order = sorted(range(f.n_blocks), key=lambda b: (f.hops(from_node, home[b]), b))
             self._blocks_by_node[from_node] = order
         locked, demand = storage.locked, storage.demand
+        skip_locked = not storage.cell_conflicts
         fallback = None
         for b in order:
-            if b == exclude or locked[b]:
+            if b == exclude or (skip_locked and locked[b]):
                 continue
             cells = storage.edge_cells(b)
             if not cells:
                 continue
             if not demand[b]:
-                return storage.reserve(b, cells, from_node)
+                return storage.reserve(b, cells, from_node, inward=self.inward(storage, b, pod))
             if fallback is None:
                 fallback = b
         if fallback is not None:
-            return storage.reserve(fallback, storage.edge_cells(fallback), from_node)
+            return storage.reserve(fallback, storage.edge_cells(fallback), from_node,
+                                   inward=self.inward(storage, fallback, pod))
         for b in order:
             if b == exclude or locked[b] or storage.inbound[b]:
                 continue
@@ -280,6 +358,71 @@ class NearestBlockPutAway:
                 hole = min(free, key=lambda k: (len(self._hole_paths[k]), k))
                 return storage.reserve(b, [hole], from_node, self._hole_paths[hole])
         return None
+
+
+class DeepestReachablePutAway(NearestBlockPutAway):
+    """Put-away ``deepest``: the block and edge cell of ``edge``, then on
+    through free cells to the deepest cell reachable from there (ring depth
+    from the block's edge; the nearest of the deepest), as a dense floor
+    fills its blocks from the inside."""
+
+    def depth_for(self, storage: Storage, pod: int) -> int:
+        """The deepest ring ``pod`` may go to."""
+        return self.floor.size
+
+    def inward(self, storage: Storage, b: int, pod: int) -> Inward | None:
+        limit = self.depth_for(storage, pod)
+        if limit == 0:
+            return None
+        depth = self.floor.depth
+
+        def walk(entry: int) -> tuple[int, tuple[int, ...]]:
+            parent = storage.reachable(b, entry)
+            cell = max((k for k in parent if depth[k] <= limit), key=depth.__getitem__)
+            path = []
+            k = cell
+            while k >= 0:
+                path.append(k)
+                k = parent[k]
+            return cell, tuple(reversed(path)) if cell != entry else ()
+        return walk
+
+
+class PopularityPutAway(DeepestReachablePutAway):
+    """Put-away ``popularity`` (class-based slotting): pods ranked by demand
+    are split into classes by ring, in the shares of a block's cells at each
+    depth (on 5 x 5 blocks the first 64 % of ranks are edge pods, the next
+    32 % ring 1, the last 4 % the centre); a pod goes no deeper than its
+    class allows, as deep as it can within that, so fast movers stay near
+    the edge."""
+
+    def __init__(self, floor: Floor):
+        super().__init__(floor)
+        per_depth = collections.Counter(floor.depth)
+        cells = floor.cells_per_block
+        self._class_bounds = list(itertools.accumulate(per_depth[d] / cells for d in sorted(per_depth)))
+
+    def depth_for(self, storage: Storage, pod: int) -> int:
+        q = storage.pod_rank[pod] / storage.n_pods
+        return bisect.bisect_right(self._class_bounds, q)
+
+
+PUTAWAY_POLICIES: dict[str, Callable[[Floor], PutAwayPolicy]] = {
+    "edge": NearestBlockPutAway, "deepest": DeepestReachablePutAway, "popularity": PopularityPutAway}
+"""The built-in put-away policies by ``SimConfig.putaway`` name."""
+
+
+def walk_s(path: Sequence[int], kin: Kinematics) -> float:
+    """A laden robot's walk along ``path`` (adjacent cells of a block): each
+    straight run from standstill to standstill, a turn between runs."""
+    total, steps, last = 0.0, 0, 0
+    for a, b in zip(path, path[1:]):
+        if b - a != last and steps:
+            total += kin.stop_to_stop_s(steps) + kin.turn_s
+            steps = 0
+        steps += 1
+        last = b - a
+    return total + kin.stop_to_stop_s(steps) if steps else total
 
 
 def hole_path(k: int, n: int) -> tuple[int, ...]:

@@ -2,13 +2,14 @@
 
 Each case runs a small floor with the test-local greedy planner and compares
 every event processed (time, kind, arguments), the windows and the summary
-with ``data/sim_golden.json.gz``. The ``legacy_`` cases run with the model
-options ``unladen_in_lanes`` and ``shuffle_helpers`` off: their event logs
-were recorded before the simulator was split into sub-models and before
-those options existed (the robot state counts were re-recorded once, when
-robots sent away from a logged-off station stopped counting as
-``at_station``). The other cases run the default model. A refactoring must
-leave them all equal; a deliberate model change rewrites the file
+with ``data/sim_golden.json.gz``. Four cases run the default model; the
+``edge_`` cases run them with the storage model before put-away by physics
+(``putaway="edge"``, ``block_conflicts="block"``, ``initial_floor="random"``),
+and the ``legacy_`` cases with ``unladen_in_lanes`` and ``shuffle_helpers``
+off as well. Their event logs equal those recorded before each set of
+options existed, but for one change since: the first requests are
+dispatched at t = 0, not at the first event. A refactoring must leave them
+all equal; a deliberate model change rewrites the file
 (``python tests/test_sim_golden.py --write``) and says why in its commit.
 """
 
@@ -51,10 +52,13 @@ CASES = {
     "dense_shuffled_putaway": (DENSE, dict(robots=30, seed=2, rho=3.0), 2.0, {}, 3000.0),
     "congested_deadlock_backoff": (SMALL, dict(robots=60, seed=5, rho=6.0, deadlock_timeout_s=30.0), 0.0, {}, 2400.0),
 }
-# The same runs with the model options off: the model before unladen robots
-# used the lanes and shuffles took a helper (event logs recorded before).
-CASES.update({f"legacy_{name}": (doc, dict(fields, unladen_in_lanes=False, shuffle_helpers=False), *rest)
-              for name, (doc, fields, *rest) in list(CASES.items())})
+# The same runs in the model before the storage options (edge put-away on a
+# random floor, a pod on its way in holding its whole block), and in the
+# model before unladen robots used the lanes and shuffles took a helper.
+EDGE = dict(putaway="edge", block_conflicts="block", initial_floor="random")
+CASES.update({f"edge_{name}": (doc, dict(fields, **EDGE), *rest) for name, (doc, fields, *rest) in list(CASES.items())})
+CASES.update({f"legacy_{name}": (doc, dict(fields, unladen_in_lanes=False, shuffle_helpers=False, **EDGE), *rest)
+              for name, (doc, fields, *rest) in CASES.items() if not name.startswith("edge_")})
 
 
 def run_case(name: str) -> dict:
@@ -97,7 +101,7 @@ def test_golden_cases_exercise_every_kind_of_event(golden):
     kinds = {e[1] for case in golden.values() for e in case["trace"]}
     assert kinds == {"seg_end", "step", "at_station", "pick_done", "stored", "wait_timeout", "window",
                      "scenario", "retry", "wake", "head"}
-    assert golden["dense_shuffled_putaway"]["summary"]["shuffled_putaways"] > 0
+    assert golden["edge_dense_shuffled_putaway"]["summary"]["shuffled_putaways"] > 0
     assert golden["congested_deadlock_backoff"]["summary"]["deadlock_recoveries"] > 0
     assert golden["failing_planner"]["summary"]["planner_failures"].keys() >= {"EXCEPTION", "INVALID_PLAN", "NO_PLAN"}
 

@@ -15,6 +15,8 @@ from fc_sim_node.simulation import SimConfig, Simulation
 
 LIFT, SLIDE, LOWER = ActionType.LIFT, ActionType.SLIDE, ActionType.LOWER
 KIN = Kinematics(1.2, 1.5, 1.0, 2.0, 1.5, 1.5)
+# Shuffled put-aways happen once no block has a free edge cell: on the edge put-away's floors.
+EDGE = dict(putaway="edge", block_conflicts="block", initial_floor="random")
 
 
 def watch_unladen_in_lanes(sim, t_end):
@@ -41,7 +43,8 @@ def test_unladen_robots_use_the_lanes_only_with_the_option(lanes):
 
 @pytest.mark.parametrize("helpers", [True, False])
 def test_shuffled_putaways_take_a_helper_robot_only_with_the_option(helpers):
-    sim = Simulation(build_floor(DENSE, "dense.yaml"), SimConfig(robots=30, seed=2, rho=3.0, shuffle_helpers=helpers),
+    sim = Simulation(build_floor(DENSE, "dense.yaml"), SimConfig(robots=30, seed=2, rho=3.0, shuffle_helpers=helpers,
+                                                                  **EDGE),
                      planner(2.0))
     helped_at_some_time = False
     while sim.next_event_time() <= 3000.0:
@@ -58,7 +61,7 @@ def test_shuffled_putaways_take_a_helper_robot_only_with_the_option(helpers):
 
 
 def test_a_fleet_with_no_idle_robot_shuffles_without_a_helper():
-    sim = Simulation(build_floor(DENSE, "dense.yaml"), SimConfig(robots=40, seed=5, rho=12.0), planner(0.0))
+    sim = Simulation(build_floor(DENSE, "dense.yaml"), SimConfig(robots=40, seed=5, rho=12.0, **EDGE), planner(0.0))
     run_checked(sim, 2400.0)
     s = sim.summary()
     assert s["shuffles_no_idle_helper"] > 0 and s["completed"] > 0

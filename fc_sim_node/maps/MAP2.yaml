@@ -1,9 +1,14 @@
-# MAP2: a large floor for 1600 robots. 32 x 20 blocks of 5 x 5 cells at
-# density 0.8 = 12800 pods (8 per robot, as MAP1); 64 pick stations, 32 on the
-# south edge and 32 on the north edge (25 robots per station).
-# 1.2 m cells: 271 m x 173 m.
+# MAP2: a large floor for 1600 robots (the paper's fleet). 32 x 20 blocks of
+# 5 x 5 cells at density 0.8 = 12800 pods (8 per robot, as MAP1); 102 pick
+# stations along the whole perimeter, one at each lane end: 32 on the south
+# edge, 32 on the north, 19 on the west and 19 on the east (15.7 robots per
+# station). Stations stand "along the perimeter of a storage area" (Enright
+# & Wurman 2011, Kiva Systems), and a picker is "supported by five to 10
+# mobile robots" (Kiva's CEO, as quoted in the trade press): 25 robots per
+# station on two edges left a quarter of the fleet idle (docs/simulator.md,
+# "Regime"). 1.2 m cells: 271 m x 173 m.
 name: MAP2
-description: large floor, 1600 robots, 64 stations on two edges
+description: large floor, 1600 robots, 102 stations along the perimeter
 cell_m: 1.2
 robots: 1600
 # ESC tuning ranges (docs/esc.md "Tuning ranges"), from the planner's plans
@@ -88,3 +93,41 @@ stations:
     - {id: N29, position: [209, 143]}
     - {id: N30, position: [216, 143]}
     - {id: N31, position: [223, 143]}
+    - {id: W00, position: [0, 8]}
+    - {id: W01, position: [0, 15]}
+    - {id: W02, position: [0, 22]}
+    - {id: W03, position: [0, 29]}
+    - {id: W04, position: [0, 36]}
+    - {id: W05, position: [0, 43]}
+    - {id: W06, position: [0, 50]}
+    - {id: W07, position: [0, 57]}
+    - {id: W08, position: [0, 64]}
+    - {id: W09, position: [0, 71]}
+    - {id: W10, position: [0, 78]}
+    - {id: W11, position: [0, 85]}
+    - {id: W12, position: [0, 92]}
+    - {id: W13, position: [0, 99]}
+    - {id: W14, position: [0, 106]}
+    - {id: W15, position: [0, 113]}
+    - {id: W16, position: [0, 120]}
+    - {id: W17, position: [0, 127]}
+    - {id: W18, position: [0, 134]}
+    - {id: E00, position: [225, 8]}
+    - {id: E01, position: [225, 15]}
+    - {id: E02, position: [225, 22]}
+    - {id: E03, position: [225, 29]}
+    - {id: E04, position: [225, 36]}
+    - {id: E05, position: [225, 43]}
+    - {id: E06, position: [225, 50]}
+    - {id: E07, position: [225, 57]}
+    - {id: E08, position: [225, 64]}
+    - {id: E09, position: [225, 71]}
+    - {id: E10, position: [225, 78]}
+    - {id: E11, position: [225, 85]}
+    - {id: E12, position: [225, 92]}
+    - {id: E13, position: [225, 99]}
+    - {id: E14, position: [225, 106]}
+    - {id: E15, position: [225, 113]}
+    - {id: E16, position: [225, 120]}
+    - {id: E17, position: [225, 127]}
+    - {id: E18, position: [225, 134]}
