@@ -7,8 +7,8 @@ cell_m: 1.2
 robots: 300
 # ESC tuning ranges (docs/esc.md "Tuning ranges"), from the planner's plans
 # on this floor's block states and the floor's queues, not from throughput:
-#   python -m fc_harness.tuning_ranges --map MAP1_N1 --rho 2 --samples 1000 --out docs/ranges/
-tuning: {gamma: [1.375, 7.625], rho: [0.5, 4.6]}
+#   python -m fc_harness.tuning_ranges --map MAP1_N1 --rho 2 --every 5 --samples 3000 --out docs/ranges/
+tuning: {gamma: [0.5, 5.5], rho: [0.5, 4.6]}
 floor: {width_cells: 98, height_cells: 83}
 blocks:
   size_cells: 6

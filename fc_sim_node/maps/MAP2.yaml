@@ -13,8 +13,8 @@ cell_m: 1.2
 robots: 1600
 # ESC tuning ranges (docs/esc.md "Tuning ranges"), from the planner's plans
 # on this floor's block states and the floor's queues, not from throughput:
-#   python -m fc_harness.tuning_ranges --map MAP2 --robots 1600 --rho 3,4 --every 10 --samples 500 --out docs/ranges/
-tuning: {gamma: [0.5, 5.5], rho: [0.5, 6.2]}
+#   python -m fc_harness.tuning_ranges --map MAP2 --robots 1600 --rho 3 --every 5 --samples 3000 --out docs/ranges/
+tuning: {gamma: [0.5, 5.5], rho: [0.5, 3.9]}
 floor: {width_cells: 226, height_cells: 144}
 blocks:
   size_cells: 5
