@@ -174,11 +174,13 @@ def test_a_saved_run_is_reused_only_for_the_same_settings(tmp_path):
     assert not study.saved_matches({"config": {**config, "model_version": MODEL_VERSION - 1}}, spec)
 
 
-def test_table_one_adapts_both_parameters_from_rho_3(tmp_path, captured):
+def test_table_one_adapts_both_parameters_from_rho_3_beside_a_gamma_only_ablation(tmp_path, captured):
     with pytest.raises(_Stop):
         experiments.main(["gamma", "--out", str(tmp_path), "--seeds", "2"])
-    assert len(captured) == 6 * 2 * 2
-    assert {s.tuned for s in captured.values()} == {("gamma", "rho")}
+    assert len(captured) == 6 * 2 * 3
+    ablation = {name: s for name, s in captured.items() if name.endswith("_escgamma")}
+    assert len(ablation) == 6 * 2 and {(s.tuned, s.policy) for s in ablation.values()} == {(("gamma",), "esc")}
+    assert {s.tuned for n, s in captured.items() if n not in ablation} == {("gamma", "rho")}
     assert {s.rho0 for s in captured.values()} == {3.0} and {s.hours for s in captured.values()} == {8.0}
 
 
