@@ -155,6 +155,40 @@ def choose_oracle(means: Mapping[tuple[float, float], float]) -> tuple[float, fl
     return max(finite, key=finite.__getitem__)
 
 
+Point = tuple[float, float]
+
+
+def refine(means: dict[Point, float], evaluate, ranges: tuple[tuple[float, float], tuple[float, float]],
+           n: int, rounds: int, stop_pct: float) -> list[dict]:
+    """Refine the grid's best point locally: each round halves the spacing
+    of the round before (the grid's ``(upper - lower) / n`` at first) and
+    evaluates the 3 x 3 neighbourhood of the best point so far, clipped into
+    ``ranges`` (gamma's, rho's); ``evaluate(points)`` returns their means
+    and they are added to ``means`` (in place). It stops after ``rounds``
+    rounds, or after the first round whose best gains less than
+    ``stop_pct`` % over the best before it: refining further then moves no
+    regret by more than that (a regret is in % of the oracle's throughput).
+    Returns one row per round: ``{"round", "step", "point", "mean",
+    "gain_pct"}``, round 0 the grid's best."""
+    best = choose_oracle(means)
+    steps = [(hi - lo) / n for lo, hi in ranges]
+    history = [{"round": 0, "step": steps, "point": list(best), "mean": means[best], "gain_pct": math.nan}]
+    for k in range(1, rounds + 1):
+        steps = [d / 2.0 for d in steps]
+        around = [(min(max(best[0] + i * steps[0], ranges[0][0]), ranges[0][1]),
+                   min(max(best[1] + j * steps[1], ranges[1][0]), ranges[1][1]))
+                  for i in (-1, 0, 1) for j in (-1, 0, 1)]
+        new = [p for p in dict.fromkeys(around) if p not in means]
+        means.update(evaluate(new))
+        before = means[best]
+        best = choose_oracle(means)
+        gain = 100.0 * (means[best] / before - 1.0)
+        history.append({"round": k, "step": steps, "point": list(best), "mean": means[best], "gain_pct": gain})
+        if gain < stop_pct:
+            break
+    return history
+
+
 def start_values(sc: Scenario, oracles: Mapping[str, tuple[float, float]]) -> tuple[float | None, float]:
     """(gamma0, rho0) of ``sc`` (see :class:`Scenario`); KeyError when its ``start_at`` oracle is missing."""
     if sc.start_at is None:
@@ -246,6 +280,12 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--sweep-seeds", type=int, default=2,
                     help=f"tuners: seeds of each oracle sweep point (default %(default)s; "
                          f"seed0 + {SWEEP_SEED_OFFSET} on)")
+    ap.add_argument("--refine", type=int, default=3,
+                    help="tuners: rounds of local refinement round the grid's best point, each at half the "
+                         "spacing before (default %(default)s; 0: the grid alone)")
+    ap.add_argument("--refine-stop", type=float, default=0.5,
+                    help="tuners: stop refining after a round that gains less than this %% of throughput: "
+                         "refining further then moves no regret by more (default %(default)s)")
 
 
 def _spec(a: argparse.Namespace, floor: Floor, seed: int, method: str, gamma0: float | None, rho0: float,
@@ -275,6 +315,8 @@ def check(a: argparse.Namespace) -> tuple[list[Scenario], list[str]]:
         raise ValueError("--map and --robots do not apply: each scenario has its floor")
     if a.grid < 1 or a.sweep_seeds < 1:
         raise ValueError("--grid and --sweep-seeds must be >= 1")
+    if a.refine < 0 or not a.refine_stop >= 0:
+        raise ValueError("--refine and --refine-stop must be >= 0")
     if a.hours * 3600.0 <= WARMUP_S:
         raise ValueError(f"--hours must be > {WARMUP_S / 3600.0:.2f}: throughput counts from {WARMUP_S:g} s "
                          "(and the time to the oracle needs a trailing hour after that)")
@@ -296,11 +338,20 @@ def sweep(a: argparse.Namespace, out: Path, floors: Iterable[Floor]) -> dict[str
                   out, a.jobs)
     oracles = {}
     for f, ps in points.items():
+        def evaluate(new: Sequence[Point], f: Floor = f) -> dict[Point, float]:
+            done = run_all({_sweep_name(f, p, s): _held(a, f, s, p) for p in new for s in seeds}, out, a.jobs)
+            return {p: float(np.mean([rate(done[_sweep_name(f, p, s)], WARMUP_S) for s in seeds])) for p in new}
+
         means = {p: float(np.mean([rate(res[_sweep_name(f, p, s)], WARMUP_S) for s in seeds])) for p in ps}
-        g, r = choose_oracle(means)
+        ranges = (map_range(f.map, "gamma"), map_range(f.map, "rho"))
+        history = refine(means, evaluate, ranges, a.grid, a.refine, a.refine_stop)
+        g, r = history[-1]["point"]
+        last = history[-1]["gain_pct"]
         print(f"oracle of {f.key}: gamma={g:g}, rho={r:g} ({means[(g, r)]:.1f}/h after warm-up, "
-              f"{len(seeds)} sweep seeds)", flush=True)
-        oracles[f.key] = {"gamma": g, "rho": r, "means": [[*p, m] for p, m in means.items()], "seeds": list(seeds)}
+              f"{len(seeds)} sweep seeds; {len(history) - 1} refinement rounds"
+              + (f", the last gained {last:.2f} %" if len(history) > 1 else "") + ")", flush=True)
+        oracles[f.key] = {"gamma": g, "rho": r, "means": [[*p, m] for p, m in means.items()], "seeds": list(seeds),
+                          "refinement": history}
     return oracles
 
 
@@ -365,9 +416,19 @@ def exp_tuners(a: argparse.Namespace, out: Path) -> None:
               f"optimum.{_short_run_caveats(a.hours, len(seeds))}\n\n"
               f"Oracles ({a.grid} x {a.grid} grid, {a.sweep_seeds} sweep seed{'s' if a.sweep_seeds > 1 else ''} from "
               f"{a.seed0 + SWEEP_SEED_OFFSET}):\n\n"
-              + "".join(f"- {k}: gamma {o['gamma']:g}, rho {o['rho']:g}\n" for k, o in oracles.items()))
+              + "".join(f"- {k}: gamma {o['gamma']:g}, rho {o['rho']:g}{_refined_text(o['refinement'])}\n"
+                        for k, o in oracles.items()))
     save_results(out, {"hours": a.hours, "seeds": list(seeds), "grid": a.grid, "oracles": oracles, "scenarios": data},
           table, "Tuners compared")
+
+
+def _refined_text(history: Sequence[Mapping]) -> str:
+    """How the oracle moved from the grid's best (``refine``'s rows)."""
+    if len(history) < 2:
+        return " (the grid's best)"
+    g0, r0 = history[0]["point"]
+    return (f" (grid's best gamma {g0:g}, rho {r0:g}; {len(history) - 1} refinement rounds, "
+            + ", ".join(f"{h['gain_pct']:+.2f} %" for h in history[1:]) + " in throughput)")
 
 
 def _seeds_text(seeds: Sequence[int]) -> str:

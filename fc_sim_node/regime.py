@@ -43,17 +43,13 @@ if TYPE_CHECKING:
     from fc_sim_node.simulation import Simulation
     from fc_sim_node.storage import Storage
 
-SAMPLER_VERSION = 1
-"""Bumped when a sample's keys or their meaning change (saved runs are then rerun)."""
+SAMPLER_VERSION = 2
+"""Bumped when a sample's keys or their meaning change (saved runs are then rerun).
+2: a pod on its way in blocks a request only where the dispatcher says so
+(``block_conflicts`` block, or a plan waiting for that pod's cells)."""
 
 CUM = "cum_"
 nan = math.nan
-
-
-def cell_depth(k: int, n: int) -> int:
-    """Rings between local cell ``k`` of an ``n x n`` block and the block's edge (0 on the edge)."""
-    r, c = divmod(k, n)
-    return min(r, c, n - 1 - r, n - 1 - c)
 
 
 def storage_counts(storage: Storage, floor: Floor) -> dict[str, int]:
@@ -142,7 +138,6 @@ def instant(sim: Simulation) -> dict[str, float]:
     """The floor now: storage, pending targets and why they wait, robots, queues."""
     f, st, stations, fleet, now = sim.floor, sim.storage, sim.stations, sim.fleet, sim.now
     out: dict[str, float] = dict(storage_counts(st, f))
-    n = f.size
     depths = [0, 0, 0]
     depth_sum = 0
     blocked = {"not_stored": 0, "locked": 0, "inbound": 0, "retry": 0}
@@ -151,13 +146,13 @@ def instant(sim: Simulation) -> dict[str, float]:
         if b == NOT_STORED:
             blocked["not_stored"] += 1
             continue
-        dep = cell_depth(st.pod_cell[req.pod], n)
+        dep = f.depth[st.pod_cell[req.pod]]
         depth_sum += dep
         depths[min(dep, 2)] += 1
         # the first reason the dispatcher would skip it for
         if st.locked[b]:
             blocked["locked"] += 1
-        elif st.inbound[b]:
+        elif st.inbound[b] and (st.awaiting_inbound[b] or not st.cell_conflicts):
             blocked["inbound"] += 1
         elif st.retry_at[b] > now:
             blocked["retry"] += 1

@@ -138,10 +138,37 @@ def test_transfer_starts_at_the_reference_oracle_clipped_into_the_test_map():
         cmp.start_values(sc, {})
 
 
+def test_refinement_climbs_to_the_peak_between_grid_points_and_stops_when_it_gains_little():
+    peak = (2.3, 1.7)
+
+    def surface(p):   # a smooth hill: 1 % lower per unit of squared distance from the peak
+        return 1000.0 * (1.0 - 0.01 * ((p[0] - peak[0]) ** 2 + (p[1] - peak[1]) ** 2))
+
+    ranges = ((0.5, 5.5), (0.5, 4.6))
+    means = {p: surface(p) for p in [(g, r) for g in cmp.levels(*ranges[0], 4) for r in cmp.levels(*ranges[1], 4)]}
+    grid = dict(means)
+    asked = []
+
+    def evaluate(points):
+        asked.append(list(points))
+        return {p: surface(p) for p in points}
+
+    history = cmp.refine(means, evaluate, ranges, 4, rounds=10, stop_pct=0.05)
+    grid_best, best = tuple(history[0]["point"]), tuple(history[-1]["point"])
+    assert surface(best) > surface(grid_best)
+    assert abs(best[0] - peak[0]) < 0.2 and abs(best[1] - peak[1]) < 0.2
+    assert history[-1]["gain_pct"] < 0.05 and all(h["gain_pct"] >= 0.05 for h in history[1:-1])
+    assert len(history) - 1 == len(asked) < 10 and all(len(a) <= 8 for a in asked)   # never a point twice
+    assert history[1]["step"] == [pytest.approx(5.0 / 8), pytest.approx(4.1 / 8)]
+    assert all(ranges[0][0] <= p[0] <= ranges[0][1] and ranges[1][0] <= p[1] <= ranges[1][1] for p in means)
+    # with no rounds the oracle is the grid's best
+    assert [h["point"] for h in cmp.refine(grid, evaluate, ranges, 4, 0, 0.5)] == [list(grid_best)]
+
+
 # --- one tiny study ----------------------------------------------------------
 def test_a_tiny_study_writes_its_table_and_plots_and_a_rerun_runs_nothing(tmp_path, local_ray, capsys):
     argv = ["tuners", "--out", str(tmp_path), "--scenarios", "rq3_rho2", "--methods", "esc,fixed", "--hours",
-            "0.25", "--seeds", "2", "--grid", "2", "--sweep-seeds", "1", "--jobs", "1"]
+            "0.25", "--seeds", "2", "--grid", "2", "--sweep-seeds", "1", "--refine", "0", "--jobs", "1"]
     assert experiments.main(argv) == 0
     out = capsys.readouterr().out
     assert "4 runs, 0 already done, 4 to run" in out and "6 runs, 0 already done, 6 to run" in out

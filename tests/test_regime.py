@@ -15,7 +15,7 @@ from test_sim_planner import greedy_plan
 from fc_digout.plan import FREE, CostWeights
 from fc_harness import regime
 from fc_sim_node.floor import build_floor
-from fc_sim_node.regime import RegimeSampler, cell_depth, interval_measures, storage_counts
+from fc_sim_node.regime import RegimeSampler, interval_measures, storage_counts
 from fc_sim_node.simulation import SimConfig, Simulation
 from fc_sim_node.storage import NOT_STORED
 
@@ -157,9 +157,14 @@ def test_storage_counts_and_target_depths_match_a_direct_count():
 
 
 def test_cell_depth_rings():
-    assert [cell_depth(k, 5) for k in range(5)] == [0, 0, 0, 0, 0]
-    assert [cell_depth(k, 5) for k in (6, 7, 12, 18)] == [1, 1, 2, 1]
-    assert [cell_depth(k, 4) for k in (5, 6, 9, 10)] == [1, 1, 1, 1]
+    five = build_floor(dict(SMALL, blocks=dict(SMALL["blocks"], size_cells=5, rows=2, cols=3, storage_density=0.8),
+                            floor=dict(SMALL["floor"], width_cells=24, height_cells=19),
+                            stations=dict(SMALL["stations"], list=[{"id": "A", "position": [3, 0]}])), "five.yaml")
+    assert [five.depth[k] for k in range(5)] == [0, 0, 0, 0, 0]
+    assert [five.depth[k] for k in (6, 7, 12, 18)] == [1, 1, 2, 1]
+    four = build_floor(BIG_BLOCKS, "four.yaml")
+    assert [four.depth[k] for k in (5, 6, 9, 10)] == [1, 1, 1, 1]
+    assert four.neighbours[0] == (4, 1) and four.neighbours[5] == (1, 9, 4, 6)
 
 
 def test_interval_measures_over_the_whole_run_equal_the_summary():
