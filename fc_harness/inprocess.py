@@ -41,9 +41,9 @@ MODEL_VERSION = 3
 simulator, the planner's plans, the law): a saved experiment run of another
 version, or of none, is run again (``fc_harness.study.saved_matches``).
 2: the planner of fc8e4b8, which picks other plans among equal-cost optima.
-3: put-away by physics (popularity slotting on a stowed floor, cell conflicts
-between plans and put-aways), dispatch at t = 0, MAP2's stations round the
-perimeter."""
+3: put-away by physics (popularity slotting on a stowed floor aged 4 h,
+cell conflicts between plans and put-aways), dispatch at t = 0, MAP2's
+stations round the perimeter."""
 
 
 def sim_fields() -> dict[str, dataclasses.Field]:

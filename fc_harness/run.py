@@ -35,6 +35,8 @@ from fc_bag.reader import BagError
 from fc_harness.graph import PROFILE_ENVS, Graph, NodeDied, NodeProcess, Respawn, isolated_env
 from fc_harness.weights import WEIGHTS, WEIGHTS_HELP
 from fc_ros.time import to_s
+from fc_sim_node.config import SimConfig
+from fc_sim_node.floor import FloorError
 
 TOPICS = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -227,6 +229,10 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
     if "fc_sim_node" in args.respawn:
         sim_params["checkpoint_file"] = str(out / "sim_checkpoint.bin")
     sim_params.update(node_overrides("--sim", "fc_sim_node", args.sim, SIM_PARAMS))
+    # The floor works aging_s at the run's settings before t = 0 (SimConfig's default, as in process);
+    # fc-run ages it ahead, so the simulator answers its services from the start.
+    if sim_params.setdefault("aging_s", SimConfig.aging_s) > 0:
+        sim_params["aged_floor_file"] = str(out / "aged_floor.json")   # written by write_aged_floor
     nodes = [
         NodeProcess("recorder", "fc_bag.recorder",
                     extra_args=("--out", str(out / "bag"), "--use-sim-time", "--topics",
@@ -511,6 +517,35 @@ def main(argv=None) -> int:
             signal.signal(s, handler)
 
 
+def write_aged_floor(config: dict) -> None:
+    """Age the floor the simulator starts from, here in process (the same
+    core, the A* planner at the planner node's weights and default budgets,
+    so the graph's run equals the in-process mode's), and write it where the
+    simulator's ``aged_floor_file`` points. Does nothing without one.
+    Raises FloorError for a map that does not load, OSError when the file
+    cannot be written."""
+    import functools
+
+    from fc_digout.plan import CostWeights
+    from fc_sim_node import checkpoint
+    from fc_sim_node.config import MODEL_OPTIONS, SimConfig
+    from fc_sim_node.floor import load_floor
+    from fc_sim_node.node import PARAMS as SIM_PARAMS
+    from fc_sim_node.node import aged_floor_settings
+    from fc_sim_node.simulation import age_floor
+    from planner_node.search import plan_digout
+
+    p = {spec.name: spec.default for spec in SIM_PARAMS} | config["sim"]
+    if not p["aged_floor_file"]:
+        return
+    cfg = SimConfig(robots=p["robots"], seed=p["seed"], rho=p["rho"], window_s=p["window_s"],
+                    **{k: p[k] for k in MODEL_OPTIONS})
+    weights = {**config["plan_weights"], "gamma": config["gamma0"]}
+    occupancy = age_floor(load_floor(p["map"]), cfg, functools.partial(plan_digout, weights=CostWeights(**weights)))
+    assert occupancy is not None
+    checkpoint.save_aged_floor(p["aged_floor_file"], {**aged_floor_settings(p), **weights}, occupancy)
+
+
 def _main(argv) -> int:
     args = parse_args(argv)
     out: Path = args.out
@@ -531,6 +566,18 @@ def _main(argv) -> int:
     print(f"fc-run: {args.policy} policy on {args.map} with {args.robots} robots for {args.hours:g} sim h "
           f"(ROS_DOMAIN_ID={graph.env['ROS_DOMAIN_ID']}); logs in {out / 'logs'}", flush=True)
     t0 = time.monotonic()
+    if config["sim"].get("aged_floor_file"):
+        aging_h = config["sim"]["aging_s"] / 3600.0
+        print(f"fc-run: aging the floor for {aging_h:g} sim h at the run's settings "
+              f"(--sim aging_s=0 to start from the laid-out floor)", flush=True)
+        try:
+            write_aged_floor(config)
+        except FloorError as err:  # the map: nothing has started
+            print(f"fc-run: error: {err}", file=sys.stderr)
+            return 2
+        except OSError as err:
+            print(f"fc-run: error: {err}", file=sys.stderr)
+            return 1
     try:
         wall_s = run_graph(graph, args.hours * 3600.0, args.timeout_s)
     except (NodeDied, TimeoutError, Stopped) as err:

@@ -70,6 +70,11 @@ def rq4_events(fraction: float = 0.5, login_t_s: float | None = None) -> list[Sc
     return events
 
 
+MODEL_OPTIONS = ("unladen_in_lanes", "shuffle_helpers", "zipf_s", "putaway", "block_conflicts", "initial_floor",
+                 "aging_s")
+"""The SimConfig fields that are model options, with read-only fc_sim_node parameters of the same names."""
+
+
 @dataclass
 class SimConfig:
     """One run's settings. Kinematics default to a Kiva-like drive unit.
@@ -84,7 +89,10 @@ class SimConfig:
     put-aways share a block where their cells do not meet, "block" keeps
     each out of a block the other is using; ``initial_floor`` "stowed" lays
     each block's pods out as its put-away policy stows them, "random" at
-    random cells. ``direct_lifts`` lifts a target
+    random cells; ``aging_s`` > 0 then has the floor work that long at the
+    run's own settings (same seed and planner, no scenario events) and
+    starts the run from the storage it leaves (``settled_occupancy``), with
+    every robot idle and no request issued. ``direct_lifts`` lifts a target
     already on a boundary cell without asking the planner (its answer under
     any weights, so runs are the same with the A* planner); False asks for
     every target, for tools that record what the planner is asked.
@@ -113,6 +121,7 @@ class SimConfig:
     putaway: str = "popularity"
     block_conflicts: str = "cells"
     initial_floor: str = "stowed"
+    aging_s: float = 14400.0
 
     def __post_init__(self) -> None:
         self.events = [ev if isinstance(ev, ScenarioEvent) else ScenarioEvent.from_dict(ev, f"SimConfig.events[{i}]")
@@ -124,7 +133,7 @@ class SimConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"SimConfig.{name} must be finite and > 0, got {value!r}")
-        for name in ("turn_s", "lift_s", "lower_s", "zipf_s"):
+        for name in ("turn_s", "lift_s", "lower_s", "zipf_s", "aging_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"SimConfig.{name} must be finite and >= 0, got {value!r}")

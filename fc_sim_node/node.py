@@ -60,7 +60,7 @@ from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
 from fc_ros.run_id import RunFilter
 from fc_ros.time import to_msg, to_s
 from fc_sim_node import checkpoint
-from fc_sim_node.config import BLOCK_CONFLICTS, INITIAL_FLOORS, PUTAWAY_NAMES
+from fc_sim_node.config import BLOCK_CONFLICTS, INITIAL_FLOORS, MODEL_OPTIONS, PUTAWAY_NAMES
 from fc_sim_node.floor import FloorError, load_floor
 from fc_sim_node.floor_view import floor_markers
 from fc_sim_node.simulation import ScenarioEvent, SimConfig, Simulation, WindowReport
@@ -109,9 +109,26 @@ PARAMS = (
     ParamSpec("block_conflicts", SimConfig.block_conflicts, "Model: a plan and put-aways share a block where "
               "their cells do not meet (cells), or keep out of each other's block (block)", read_only=True,
               choices=BLOCK_CONFLICTS),
+    ParamSpec("aging_s", 0.0, "Model: sim seconds the floor has worked at the run's settings before t = 0 (its "
+              "storage is the run's start). Without aged_floor_file the node ages it at start-up, asking the "
+              "planner, before it answers its services; fc-run ages it ahead (4 h unless --sim aging_s)",
+              0.0, 1e6, read_only=True),
+    ParamSpec("aged_floor_file", "", "The floor at t = 0, aged aging_s ahead at this run's settings (fc-run writes "
+              "it); '' = none", read_only=True),
     ParamSpec("initial_floor", SimConfig.initial_floor, "Model: pods at start stand as the put-away policy "
               "stows them (stowed) or at random cells (random)", read_only=True, choices=INITIAL_FLOORS),
 )
+
+
+AGED_FLOOR_KEYS = ("map", "robots", "seed", *MODEL_OPTIONS)
+"""The simulator parameters an aged floor file must have been aged at (not
+rho: it was the run's initial rho, and a respawned simulator is started
+with the value the tuner set since)."""
+
+
+def aged_floor_settings(p: dict) -> dict:
+    """The settings an aged floor for parameters ``p`` is aged at (``AGED_FLOOR_KEYS``)."""
+    return {k: p[k] for k in AGED_FLOOR_KEYS}
 
 
 CLOCK_HOLD_S = 0.5
@@ -168,10 +185,13 @@ class SimNode(Node):
         except FloorError as err:
             raise StartupError(str(err)) from err
         config = SimConfig(robots=p["robots"], seed=p["seed"], rho=p["rho"], window_s=p["window_s"],
-                           events=scenario_events(p), unladen_in_lanes=p["unladen_in_lanes"],
-                           shuffle_helpers=p["shuffle_helpers"], zipf_s=p["zipf_s"],
-                           putaway=p["putaway"], block_conflicts=p["block_conflicts"],
-                           initial_floor=p["initial_floor"])
+                           events=scenario_events(p), **{k: p[k] for k in MODEL_OPTIONS})
+        occupancy = None
+        if p["aged_floor_file"]:
+            try:
+                occupancy = checkpoint.load_aged_floor(p["aged_floor_file"], aged_floor_settings(p))
+            except checkpoint.CheckpointError as err:
+                raise StartupError(str(err)) from err
         self._p = p
         self._loop: dict = {}  # the run loop's next instants, from a checkpoint
         self._resumed = False  # until the first sync point after a resume
@@ -179,9 +199,6 @@ class SimNode(Node):
         self._run = RunFilter(p["run_id"], self._warn_foreign)
         self._last_esc: EscState | None = None
         self.planner_timeouts = 0
-        self.sim = self._resume(floor) if p["checkpoint_file"] and os.path.exists(p["checkpoint_file"]) \
-            else Simulation(floor, config, self._plan)
-        self.add_post_set_parameters_callback(self._on_params_set)
 
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self)
@@ -198,6 +215,10 @@ class SimNode(Node):
         self._summary_pub = self.create_publisher(String, "/sim_summary", LATCHED_QOS)
         self._floor_pub = self.create_publisher(MarkerArray, "/floor_markers", 1)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        # Built once the planner client exists: aging the floor (aging_s) already asks it for plans.
+        self.sim = self._resume(floor) if p["checkpoint_file"] and os.path.exists(p["checkpoint_file"]) \
+            else Simulation(floor, config, self._plan, occupancy=occupancy)
+        self.add_post_set_parameters_callback(self._on_params_set)
         self.finished = False  # run() reached duration_s
         self._esc_stamp_s = -math.inf
         self.create_subscription(EscState, "/esc/state", self._on_esc_state, LATCHED_QOS)
@@ -205,8 +226,7 @@ class SimNode(Node):
 
     # --- checkpoints -------------------------------------------------------
     _RUN_KEYS = ("map", "robots", "seed", "duration_s", "window_s", "lockstep", "sync_period_s", "clock_period_s",
-                 "logout_fraction", "logout_time_s", "login_time_s", "unladen_in_lanes", "shuffle_helpers", "zipf_s",
-                 "putaway", "block_conflicts", "initial_floor")
+                 "logout_fraction", "logout_time_s", "login_time_s", *MODEL_OPTIONS)
     """The settings a checkpoint must share with the run that resumes it."""
 
     def _resume(self, floor) -> Simulation:
@@ -295,10 +315,10 @@ class SimNode(Node):
                     raise PlannerUnavailable(f"planner {who} did not answer for {now - t0:.0f} s "
                                              f"(planner_outage_s {outage:g}); stopping the run")
                 self.get_logger().warning(f"planner {who} did not answer within {per_try:g} s "
-                                          f"({now - t0:.0f} s in all, t={self.sim.now:g} s); asking again")
+                                          f"({now - t0:.0f} s in all, t={self._sim_now():g} s); asking again")
                 self._diagnose("planner", DiagnosticStatus.WARN, f"{who} did not answer for {now - t0:.0f} s")
             else:
-                self.get_logger().warning(f"planner {who} is back; asking it again (t={self.sim.now:g} s)")
+                self.get_logger().warning(f"planner {who} is back; asking it again (t={self._sim_now():g} s)")
             future, sent = self._planner.call_async(msg), now
         if time.monotonic() - t0 > per_try:
             self._diagnose("planner", DiagnosticStatus.OK, f"{service} answers again")
@@ -321,13 +341,17 @@ class SimNode(Node):
         names = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos})
         return ", ".join(names) + f" ({topic})" if names else f"{topic} (no node publishes it now)"
 
+    def _sim_now(self) -> float:
+        """Sim time; 0 while the floor is still being aged (no simulation yet)."""
+        return self.sim.now if hasattr(self, "sim") else 0.0
+
     def _diagnose(self, what: str, level: bytes, message: str) -> None:
         """One status on ``/diagnostics``, named ``fc_sim_node: <what>``, stamped with sim time."""
         msg = DiagnosticArray()
-        msg.header.stamp = to_msg(self.sim.now)
+        msg.header.stamp = to_msg(self._sim_now())
         msg.status = [DiagnosticStatus(level=level, name=f"fc_sim_node: {what}", message=message,
                                        hardware_id=self.get_fully_qualified_name(),
-                                       values=[KeyValue(key="sim_time_s", value=f"{self.sim.now:g}"),
+                                       values=[KeyValue(key="sim_time_s", value=f"{self._sim_now():g}"),
                                                KeyValue(key="planner_timeouts", value=str(self.planner_timeouts))])]
         self._diag_pub.publish(msg)
 

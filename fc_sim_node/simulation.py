@@ -22,6 +22,7 @@ seeded from ``SimConfig.seed``; the event heap is keyed ``(time, seq)``.
 from __future__ import annotations
 
 import copyreg
+import dataclasses
 import heapq
 import io
 import math
@@ -41,7 +42,7 @@ from fc_sim_node.lanes import Lanes
 from fc_sim_node.metrics import Metrics, StationSnapshot, WindowReport
 from fc_sim_node.resource import LaneSegment, QueueSpace
 from fc_sim_node.stations import Stations
-from fc_sim_node.storage import PUTAWAY_POLICIES, NearestBlockPutAway, PutAwayPolicy, Storage
+from fc_sim_node.storage import NOT_STORED, PUTAWAY_POLICIES, NearestBlockPutAway, PutAwayPolicy, Storage
 
 Trace = Callable[[float, EventKind, Any, Any], None]
 
@@ -54,14 +55,18 @@ class Simulation:
     ``planner`` is called synchronously with a DigoutRequest; any status is
     handled (no plan: the request waits ``retry_s`` and after
     ``max_plan_failures`` failures its station asks for another pod).
-    ``putaway`` chooses where pods go back to storage (default:
-    ``NearestBlockPutAway``). ``trace``, when given, is called with every
+    ``putaway`` chooses where pods go back to storage (default: the policy
+    ``config.putaway`` names). ``occupancy`` (one list of cells per block)
+    is the storage at t = 0 when given, e.g. ``age_floor``'s, made ahead;
+    otherwise the floor is laid out (``initial_floor``) and aged
+    (``aging_s``, :func:`age_floor`) here. ``trace``, when given, is called with every
     event as it is processed: ``(time, kind, a, b)``.
     Raises ValueError/FloorError from ``SimConfig.validate``.
     """
 
     def __init__(self, floor: Floor, config: SimConfig, planner: Planner,
-                 putaway: PutAwayPolicy | None = None, trace: Trace | None = None):
+                 putaway: PutAwayPolicy | None = None, trace: Trace | None = None,
+                 occupancy: list[list[int]] | None = None):
         config.validate(floor)
         self.floor, self.cfg = floor, config
         self.trace = trace
@@ -69,10 +74,11 @@ class Simulation:
         self.events = EventQueue()
         self.kinematics = Kinematics(floor.cell_m, config.speed_m_s, config.accel_m_s2, config.turn_s,
                                      config.lift_s, config.lower_s)
-        self.storage = Storage(floor, config.zipf_s, random.Random(f"{seed}:pods"),
-                               putaway or PUTAWAY_POLICIES[config.putaway](floor), config.shuffle_helpers,
+        policy = putaway or PUTAWAY_POLICIES[config.putaway](floor)
+        aged = occupancy if occupancy is not None else age_floor(floor, config, planner, policy)
+        self.storage = Storage(floor, config.zipf_s, random.Random(f"{seed}:pods"), policy, config.shuffle_helpers,
                                config.block_conflicts == "cells",
-                               random.Random(f"{seed}:stow") if config.initial_floor == "stowed" else None)
+                               random.Random(f"{seed}:stow") if config.initial_floor == "stowed" else None, aged)
         self.fleet = Fleet(floor, config.robots)
         self.metrics = Metrics(floor, self.events, self.fleet, config.window_s)
         self.lanes = Lanes(floor, self.events, self.kinematics, self.fleet, self.metrics, config.deadlock_timeout_s,
@@ -194,6 +200,31 @@ class Simulation:
         sim.digouts.planner, sim.trace = planner, trace
         return sim
 
+    def settled_occupancy(self) -> list[list[int]]:
+        """Each block's cells as they would stand with every pod off storage
+        put back: a pod on its way in on its reserved cell, any other (on
+        its way to or at a station, or dug out and waiting for a cell) where
+        the put-away policy sends it from the robot's crossing, in robot
+        order. Reserves cells for those: the simulation should not go on."""
+        st, fleet = self.storage, self.fleet
+        occ = [list(o) for o in st.occ]
+        for r in range(fleet.n):
+            p, g = fleet.pod[r], fleet.goal[r]
+            if p >= 0 and st.pod_block[p] == NOT_STORED and type(g) is StoreGoal:
+                occ[g.block][g.shift[0] if g.shift else g.cell] = p
+        for r in range(fleet.n):
+            p, g = fleet.pod[r], fleet.goal[r]
+            if p < 0 or st.pod_block[p] != NOT_STORED or type(g) is StoreGoal:
+                continue
+            goal = st.policy.choose(st, fleet.node[r], None, p)
+            if goal is not None:
+                occ[goal.block][goal.shift[0] if goal.shift else goal.cell] = p
+            else:  # no cell a robot could reach: the first free one
+                b, k = next((b, k) for b, o in enumerate(occ) for k, q in enumerate(o)
+                            if q == FREE and k not in st.reserved[b])
+                occ[b][k] = p
+        return occ
+
     def next_event_time(self) -> float:
         """Time of the next pending event (inf when none)."""
         return self.events.next_time()
@@ -292,8 +323,22 @@ class Simulation:
                 stations.set_online(s, True)
 
 
+def age_floor(floor: Floor, config: SimConfig, planner: Planner,
+              putaway: PutAwayPolicy | None = None) -> list[list[int]] | None:
+    """The storage a floor leaves after working ``config.aging_s`` at the
+    settings of ``config`` (its seed, fleet, rho, model options; no scenario
+    events) with ``planner``: each block's cells, pods still off storage put
+    back (``Simulation.settled_occupancy``). None when ``aging_s`` is 0.
+    Deterministic: the same settings and planner give the same floor."""
+    if config.aging_s <= 0:
+        return None
+    elder = Simulation(floor, dataclasses.replace(config, aging_s=0.0, events=[]), planner, putaway)
+    elder.run_until(config.aging_s)
+    return elder.settled_occupancy()
+
+
 __all__ = ["STATE_NAMES", "NearestBlockPutAway", "Planner", "PutAwayPolicy", "ScenarioEvent", "SimConfig", "Simulation",
-           "StationSnapshot", "WindowReport", "rq4_events"]
+           "StationSnapshot", "WindowReport", "age_floor", "rq4_events"]
 
 
 CHECKPOINT_VERSION = 2

@@ -131,7 +131,7 @@ def test_runs_too_short_for_the_logout_are_refused(tmp_path, capsys):
 
 def test_transfer_starts_at_the_reference_oracle_clipped_into_the_test_map():
     sc = next(s for s in cmp.scenarios() if s.name == "transfer_MAP1_N1_r300")
-    assert cmp.start_values(sc, {"MAP1_r300": (0.75, 4.0)}) == (1.375, 4.0)  # MAP1_N1 gamma [1.375, 7.625]
+    assert cmp.start_values(sc, {"MAP1_r300": (0.25, 4.0)}) == (0.5, 4.0)  # MAP1_N1 gamma [0.5, 5.5]
     rq3 = next(s for s in cmp.scenarios() if s.name == "rq3_rho1")
     assert cmp.start_values(rq3, {}) == (None, 1.0)
     with pytest.raises(KeyError):

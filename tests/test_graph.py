@@ -105,10 +105,18 @@ def test_fixed_policy_keeps_parameters(tmp_path):
 
 
 def test_a_dying_node_is_named(tmp_path):
-    proc = _run(tmp_path / "bad", "--map", "NO_SUCH_MAP")
+    # no aging: the simulator itself meets the bad map
+    proc = _run(tmp_path / "bad", "--map", "NO_SUCH_MAP", "--sim", "aging_s=0")
     assert proc.returncode == 1
     assert "fc_sim_node exited with code 2" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_a_bad_map_is_refused_before_the_floor_is_aged(tmp_path):
+    proc = _run(tmp_path / "bad", "--map", "NO_SUCH_MAP")
+    assert proc.returncode == 2
+    assert "fc-run: error:" in proc.stderr and "NO_SUCH_MAP" in proc.stderr and "no such map" in proc.stderr
+    assert "Traceback" not in proc.stderr and not (tmp_path / "bad" / "aged_floor.json").exists()
 
 
 def test_refuses_to_overwrite(esc_run):

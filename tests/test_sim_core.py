@@ -241,7 +241,7 @@ def test_targets_on_a_boundary_cell_are_lifted_without_the_planner():
         asked.append(request)
         return planner(2.0)(request)
 
-    sim = Simulation(small_floor(), SimConfig(robots=20, seed=2, rho=2), recording)
+    sim = Simulation(small_floor(), SimConfig(robots=20, seed=2, rho=2, aging_s=0.0), recording)  # asked: the run only
     sim.run_until(1800.0)
     s = sim.summary()
     assert s["direct_lifts"] > 0 and s["planner_calls"] == len(asked) > 0

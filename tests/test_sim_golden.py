@@ -4,7 +4,8 @@ Each case runs a small floor with the test-local greedy planner and compares
 every event processed (time, kind, arguments), the windows and the summary
 with ``data/sim_golden.json.gz``. Four cases run the default model; the
 ``edge_`` cases run them with the storage model before put-away by physics
-(``putaway="edge"``, ``block_conflicts="block"``, ``initial_floor="random"``),
+(``putaway="edge"``, ``block_conflicts="block"``, ``initial_floor="random"``,
+no aging),
 and the ``legacy_`` cases with ``unladen_in_lanes`` and ``shuffle_helpers``
 off as well. Their event logs equal those recorded before each set of
 options existed, but for one change since: the first requests are
@@ -55,7 +56,7 @@ CASES = {
 # The same runs in the model before the storage options (edge put-away on a
 # random floor, a pod on its way in holding its whole block), and in the
 # model before unladen robots used the lanes and shuffles took a helper.
-EDGE = dict(putaway="edge", block_conflicts="block", initial_floor="random")
+EDGE = dict(putaway="edge", block_conflicts="block", initial_floor="random", aging_s=0.0)
 CASES.update({f"edge_{name}": (doc, dict(fields, **EDGE), *rest) for name, (doc, fields, *rest) in list(CASES.items())})
 CASES.update({f"legacy_{name}": (doc, dict(fields, unladen_in_lanes=False, shuffle_helpers=False, **EDGE), *rest)
               for name, (doc, fields, *rest) in CASES.items() if not name.startswith("edge_")})

@@ -16,7 +16,7 @@ from fc_sim_node.simulation import SimConfig, Simulation
 LIFT, SLIDE, LOWER = ActionType.LIFT, ActionType.SLIDE, ActionType.LOWER
 KIN = Kinematics(1.2, 1.5, 1.0, 2.0, 1.5, 1.5)
 # Shuffled put-aways happen once no block has a free edge cell: on the edge put-away's floors.
-EDGE = dict(putaway="edge", block_conflicts="block", initial_floor="random")
+EDGE = dict(putaway="edge", block_conflicts="block", initial_floor="random", aging_s=0.0)
 
 
 def watch_unladen_in_lanes(sim, t_end):

@@ -165,7 +165,7 @@ def test_with_block_conflicts_a_pod_on_its_way_in_holds_the_whole_block(conflict
 
 
 def test_a_stowed_floor_is_laid_out_by_its_put_away_policy():
-    floors = {(p, i): make_sim(putaway=p, initial_floor=i).storage
+    floors = {(p, i): make_sim(putaway=p, initial_floor=i, aging_s=0.0).storage
               for p in ("edge", "deepest", "popularity") for i in ("random", "stowed")}
     depth = build_floor(SMALL, "small.yaml").depth
     # a random floor is the same whatever the policy, and each block keeps its pods
@@ -184,3 +184,49 @@ def test_a_stowed_floor_is_laid_out_by_its_put_away_policy():
     assert sum(fast) / len(fast) < 0.2 < sum(slow) / len(slow)
     # edge stows on edge cells only while it can: the rest go to the deepest free cells
     assert floors["edge", "stowed"].occ != floors["edge", "random"].occ
+
+
+def test_an_aged_floor_starts_from_the_storage_its_own_run_leaves():
+    fresh = make_sim(robots=30, rho=3.0, aging_s=0.0)
+    elder = make_sim(robots=30, rho=3.0, aging_s=0.0)
+    elder.run_until(1800.0)
+    settled = elder.settled_occupancy()
+    aged = make_sim(robots=30, rho=3.0, aging_s=1800.0)
+    assert aged.storage.occ == settled != fresh.storage.occ
+    assert sorted(p for o in settled for p in o if p != FREE) == list(range(aged.storage.n_pods))
+    # the run itself starts afresh: time 0, robots idle, the same requests as a fresh floor would issue first
+    assert aged.now == 0.0 and aged.fleet.idle_count == 30 and aged.metrics.completed == 0
+    assert [q.pod for q in aged.stations.pending] == [q.pod for q in fresh.stations.pending]
+    aged.check_invariants()
+    assert make_sim(robots=30, rho=3.0, aging_s=1800.0).storage.occ == aged.storage.occ   # deterministic
+
+
+def test_a_bad_occupancy_is_refused():
+    sim = make_sim(aging_s=0.0)
+    occ = [list(o) for o in sim.storage.occ]
+    with pytest.raises(ValueError, match="once each"):
+        sim.storage._lay_out([[FREE] * len(o) for o in occ])
+    with pytest.raises(ValueError, match="blocks of"):
+        sim.storage._lay_out(occ[:-1])
+
+
+def test_an_aged_floor_file_round_trips_and_refuses_another_runs(tmp_path):
+    from fc_sim_node import checkpoint
+
+    sim = make_sim(aging_s=0.0)
+    sim.run_until(600.0)
+    occ = sim.settled_occupancy()
+    path = tmp_path / "aged_floor.json"
+    checkpoint.save_aged_floor(path, {"map": "small", "seed": 4, "gamma": 2.0}, occ)
+    assert checkpoint.load_aged_floor(path, {"map": "small", "seed": 4}) == occ
+    with pytest.raises(checkpoint.CheckpointError, match="aged at seed=4, this run has seed=5"):
+        checkpoint.load_aged_floor(path, {"map": "small", "seed": 5})
+    path.write_text("{}")
+    with pytest.raises(checkpoint.CheckpointError, match="not an aged floor"):
+        checkpoint.load_aged_floor(path, {})
+    # a run given the floor starts from it, as one that ages it itself
+    given = Simulation(build_floor(SMALL, "small.yaml"), SimConfig(robots=20, seed=4, rho=2.0, aging_s=600.0),
+                       functools.partial(greedy_plan, weights=CostWeights(gamma=2.0)), occupancy=occ)
+    aged = make_sim(aging_s=600.0)
+    assert given.storage.occ == aged.storage.occ == occ
+    assert given.run_until(1200.0) == aged.run_until(1200.0)
