@@ -57,6 +57,27 @@ def test_run_leaves_bag_summary_and_plots(esc_run):
     assert summary["sim"]["completed"] == summary["totals"]["completed"]
 
 
+def test_the_simulator_starts_from_the_floor_fc_run_aged(esc_run):
+    """fc-run ages the floor in process (4 h at the run's settings) and the simulator starts from that file:
+    the same floor the in-process mode ages for itself (the parity test below holds the runs equal)."""
+    import functools
+
+    from fc_digout.plan import CostWeights
+    from fc_sim_node.floor import load_floor
+    from fc_sim_node.simulation import SimConfig, age_floor
+    from planner_node.search import plan_digout
+
+    doc = json.loads((esc_run / "aged_floor.json").read_text())
+    summary = json.loads((esc_run / "summary.json").read_text())
+    sim = summary["config"]["sim"]
+    assert sim["aging_s"] == 14400.0 and sim["aged_floor_file"] == str(esc_run / "aged_floor.json")
+    assert (doc["settings"]["seed"], doc["settings"]["gamma"]) == (3, summary["config"]["gamma0"])
+    floor = load_floor("MAP1")
+    own = age_floor(floor, SimConfig(robots=sim["robots"], seed=3, rho=sim["rho"]),
+                    functools.partial(plan_digout, weights=CostWeights(gamma=summary["config"]["gamma0"])))
+    assert doc["occupancy"] == own
+
+
 def test_bag_decodes_independently_and_holds_every_topic(esc_run):
     decoded = _decoded(esc_run / "bag")
     for topic in TOPICS:
