@@ -41,6 +41,7 @@ from fc_harness.inprocess import RunSpec
 from fc_harness.study import (
     applied_mean,
     check_rq4_hours,
+    floor_of,
     gain_pct,
     gamma_at,
     map_range,
@@ -159,26 +160,34 @@ Point = tuple[float, float]
 
 
 def refine(means: dict[Point, float], evaluate, ranges: tuple[tuple[float, float], tuple[float, float]],
-           n: int, rounds: int, stop_pct: float) -> list[dict]:
+           n: int, rounds: int, stop_pct: float, resolution: tuple[float, float] = (0.0, 0.0)) -> list[dict]:
     """Refine the grid's best point locally: each round halves the spacing
-    of the round before (the grid's ``(upper - lower) / n`` at first) and
-    evaluates the 3 x 3 neighbourhood of the best point so far, clipped into
-    ``ranges`` (gamma's, rho's); ``evaluate(points)`` returns their means
-    and they are added to ``means`` (in place). It stops after ``rounds``
-    rounds, or after the first round whose best gains less than
-    ``stop_pct`` % over the best before it: refining further then moves no
-    regret by more than that (a regret is in % of the oracle's throughput).
-    Returns one row per round: ``{"round", "step", "point", "mean",
+    of the round before (the grid's ``(upper - lower) / n`` at first, never
+    below ``resolution``, gamma's and rho's: rho acts through the rounded
+    queue limit, so finer rho steps only repeat runs; points are then put
+    on multiples of it) and evaluates the 3 x 3 neighbourhood of the best
+    point so far, clipped into ``ranges``; ``evaluate(points)`` returns the
+    means of the points not yet run, added to ``means`` (in place). It stops
+    after ``rounds`` rounds, after a round with no new point (the model's
+    resolution reached), or after the first round whose best gains less
+    than ``stop_pct`` % over the best before it: a regret is in % of the
+    oracle's throughput, so that gain is how far the round moved every
+    regret. Returns one row per round: ``{"round", "step", "point", "mean",
     "gain_pct"}``, round 0 the grid's best."""
+    def snap(x: float, res: float, lo: float, hi: float) -> float:
+        return min(max(round(x / res) * res if res > 0 else x, lo), hi)
+
     best = choose_oracle(means)
     steps = [(hi - lo) / n for lo, hi in ranges]
     history = [{"round": 0, "step": steps, "point": list(best), "mean": means[best], "gain_pct": math.nan}]
     for k in range(1, rounds + 1):
-        steps = [d / 2.0 for d in steps]
-        around = [(min(max(best[0] + i * steps[0], ranges[0][0]), ranges[0][1]),
-                   min(max(best[1] + j * steps[1], ranges[1][0]), ranges[1][1]))
+        steps = [max(d / 2.0, res) for d, res in zip(steps, resolution)]
+        around = [(snap(best[0] + i * steps[0], resolution[0], *ranges[0]),
+                   snap(best[1] + j * steps[1], resolution[1], *ranges[1]))
                   for i in (-1, 0, 1) for j in (-1, 0, 1)]
         new = [p for p in dict.fromkeys(around) if p not in means]
+        if not new:
+            break
         means.update(evaluate(new))
         before = means[best]
         best = choose_oracle(means)
@@ -330,8 +339,10 @@ def check(a: argparse.Namespace) -> tuple[list[Scenario], list[str]]:
 
 
 def sweep(a: argparse.Namespace, out: Path, floors: Iterable[Floor]) -> dict[str, dict]:
-    """Run the sweeps of ``floors``; return each floor's oracle as
-    ``{key: {"gamma", "rho", "means": [[gamma, rho, mean /h], ...], "seeds"}}``."""
+    """Run the sweeps of ``floors`` and refine each (:func:`refine`); return
+    each floor's oracle as ``{key: {"gamma", "rho", "means": [[gamma, rho,
+    mean /h], ...] (grid and refined points), "seeds", "refinement": refine's
+    rows}}``."""
     seeds = range(a.seed0 + SWEEP_SEED_OFFSET, a.seed0 + SWEEP_SEED_OFFSET + a.sweep_seeds)
     points = {f: grid(f.map, a.grid) for f in floors}
     res = run_all({_sweep_name(f, p, s): _held(a, f, s, p) for f, ps in points.items() for p in ps for s in seeds},
@@ -344,7 +355,8 @@ def sweep(a: argparse.Namespace, out: Path, floors: Iterable[Floor]) -> dict[str
 
         means = {p: float(np.mean([rate(res[_sweep_name(f, p, s)], WARMUP_S) for s in seeds])) for p in ps}
         ranges = (map_range(f.map, "gamma"), map_range(f.map, "rho"))
-        history = refine(means, evaluate, ranges, a.grid, a.refine, a.refine_stop)
+        history = refine(means, evaluate, ranges, a.grid, a.refine, a.refine_stop,
+                         (0.0, 1.0 / floor_of(f.map).nominal_queue))
         g, r = history[-1]["point"]
         last = history[-1]["gain_pct"]
         print(f"oracle of {f.key}: gamma={g:g}, rho={r:g} ({means[(g, r)]:.1f}/h after warm-up, "

@@ -353,8 +353,8 @@ def exp_rq4(a: argparse.Namespace, out: Path) -> None:
 def main(argv=None) -> int:
 
     ap = argparse.ArgumentParser(prog="fc-experiments", description=__doc__.split("\n\n")[0],
-                                 epilog="tuners at its defaults is 696 runs of 8 h, about 5 core-hours "
-                                        "(docs/tuners.md gives smaller sets)")
+                                 epilog="tuners at its defaults is 696 runs of 8 h plus the oracles' "
+                                        "refinement, 10 core-hours or more (docs/tuners.md gives smaller sets)")
     ap.add_argument("experiment", choices=("rq1", "rq2", "rq3", "gamma", "transfer", "rq4", "optimum", "tuners"))
     ap.add_argument("--out", type=Path, required=True, help="directory of the runs and results (resumed if present)")
     ap.add_argument("--hours", type=float, default=8.0, help="sim hours per run (default %(default)s)")

@@ -1,6 +1,6 @@
 """The regime report: is the floor stationary at fixed parameters, and what binds?
 
-    python -m fc_harness.regime --map MAP2 --robots 1600 --rho 4 --gamma 1,5 \\
+    python -m fc_harness.regime --map MAP2 --robots 1600 --rho 3 --gamma 0.5,5.5 \\
         --seeds 1,2,3 --hours 8 --every-min 10 --warmup-min 10 --out runs/regime [--sim KEY=VALUE ...]
 
 Runs every (gamma, seed) at fixed parameters with the A* planner in process
@@ -32,11 +32,11 @@ From ``--warmup-min`` on, per run:
   ranked blocks' figure is the share of outstanding requests held at a
   blocked block.
 
-It writes ``<out>/<map>_<robots>_regime.json`` (per run the samples, the
+It writes ``<out>/<map>_<robots>_rho<rho>_regime.json`` (per run the samples, the
 trend tests, the bottleneck; per gamma the hourly table),
-``<out>/<map>_<robots>_regime.md`` (per gamma an hourly table, means over
+``<out>/<map>_<robots>_rho<rho>_regime.md`` (per gamma an hourly table, means over
 seeds +- standard error over seeds; the trend tests; the bottlenecks) and
-``<out>/<map>_<robots>_regime.png`` (the measures over time, a line per gamma:
+``<out>/<map>_<robots>_rho<rho>_regime.png`` (the measures over time, a line per gamma:
 the mean over seeds, light lines per seed). A failed run: the command exits
 non-zero and writes no report (rerun to run only it).
 """
@@ -424,8 +424,8 @@ def parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument("--map", default="MAP2", help="shipped map name or a .yaml path")
     ap.add_argument("--robots", type=int, default=1600, help="fleet size")
-    ap.add_argument("--rho", type=float, default=4.0, help="queue scale (fixed)")
-    ap.add_argument("--gamma", default="1,5", help="comma-separated dig costs, one set of runs each")
+    ap.add_argument("--rho", type=float, default=3.0, help="queue scale (fixed)")
+    ap.add_argument("--gamma", default="0.5,5.5", help="comma-separated dig costs, one set of runs each")
     ap.add_argument("--alpha", type=float, default=1.0, help="slide cost")
     ap.add_argument("--beta", type=float, default=1.0, help="lift cost")
     ap.add_argument("--seeds", default="1,2,3", help="comma-separated seeds, or a count N for 1..N")
@@ -494,7 +494,7 @@ def main(argv: list[str] | None = None) -> None:
         row["bottleneck"] = bottleneck(row, args.warmup_min)
         rows.append(row)
     by_gamma = gamma_hourly(rows)
-    prefix = os.path.join(args.out, f"{stem}_{args.robots}_regime")
+    prefix = os.path.join(args.out, f"{stem}_{args.robots}_rho{args.rho:g}_regime")
     title = f"{stem}, {args.robots} robots, rho {args.rho:g}: regime"
     from fc_harness.summary import clean
 

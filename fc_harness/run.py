@@ -82,7 +82,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--esc", action="append", default=[], metavar="NAME=VALUE",
                     help="extra esc_tuner_node parameter, e.g. --esc gain=0.001 (repeatable)")
     ap.add_argument("--sim", action="append", default=[], metavar="NAME=VALUE",
-                    help="extra fc_sim_node parameter, e.g. --sim planner_outage_s=60 (repeatable)")
+                    help="extra fc_sim_node parameter, e.g. --sim planner_outage_s=60 (repeatable). Before the "
+                         "graph starts fc-run ages the floor for aging_s (default 14400 s, 4 sim h: seconds on "
+                         "MAP1, about 40 s on MAP2/1600) at the run's settings; --sim aging_s=0 skips it")
     ap.add_argument("--respawn", nargs="?", const=",".join(RESPAWNABLE), default="", metavar="NODES",
                     help="restart these nodes when they die (comma-separated; alone: all of "
                          f"{', '.join(RESPAWNABLE)}); the simulator then checkpoints at each sync point")
@@ -105,8 +107,9 @@ def parse_args(argv=None) -> argparse.Namespace:
 def node_overrides(flag: str, node: str, pairs: list[str], specs) -> dict:
     """``NAME=VALUE`` pairs given to ``flag`` as parameters of ``node``, whose
     declarations are ``specs`` (ParamSpec). ValueError for a name the node
-    does not declare (naming close matches) or a value of the wrong type: the
-    node would ignore the first and refuse the second at start-up."""
+    does not declare (naming close matches), a value of the wrong type, or one
+    its declaration refuses (a range, a list of choices): the node would
+    ignore the first and refuse the others at start-up."""
     by_name = {s.name: s for s in specs}
     out = {}
     for pair in pairs:
@@ -119,6 +122,9 @@ def node_overrides(flag: str, node: str, pairs: list[str], specs) -> dict:
             raise ValueError(f"{flag} {name}: {node} has no such parameter"
                              + (f" (did you mean {', '.join(close)}?)" if close else ""))
         out[name] = _typed(f"{flag} {name}={text}", text, spec.default)
+        problem = spec.check(out[name])
+        if problem:
+            raise ValueError(f"{flag} {name}={text}: {problem}")
     return out
 
 
@@ -163,8 +169,7 @@ def planner_params(args: argparse.Namespace, gamma0: float) -> dict[str, float]:
     ValueError for a map that does not load (seconds need its cell size) or a
     value outside the planner's range (it would refuse it at start-up)."""
     from fc_harness.weights import plan_weights
-    from fc_sim_node.config import SimConfig
-    from fc_sim_node.floor import FloorError, load_floor
+    from fc_sim_node.floor import load_floor
     from planner_node.node import PARAMS as PLANNER_PARAMS
 
     floor = None
@@ -528,7 +533,6 @@ def write_aged_floor(config: dict) -> None:
 
     from fc_digout.plan import CostWeights
     from fc_sim_node import checkpoint
-    from fc_sim_node.config import MODEL_OPTIONS, SimConfig
     from fc_sim_node.floor import load_floor
     from fc_sim_node.node import PARAMS as SIM_PARAMS
     from fc_sim_node.node import aged_floor_settings
@@ -538,8 +542,7 @@ def write_aged_floor(config: dict) -> None:
     p = {spec.name: spec.default for spec in SIM_PARAMS} | config["sim"]
     if not p["aged_floor_file"]:
         return
-    cfg = SimConfig(robots=p["robots"], seed=p["seed"], rho=p["rho"], window_s=p["window_s"],
-                    **{k: p[k] for k in MODEL_OPTIONS})
+    cfg = SimConfig.from_params(p)
     weights = {**config["plan_weights"], "gamma": config["gamma0"]}
     occupancy = age_floor(load_floor(p["map"]), cfg, functools.partial(plan_digout, weights=CostWeights(**weights)))
     assert occupancy is not None
@@ -572,7 +575,7 @@ def _main(argv) -> int:
               f"(--sim aging_s=0 to start from the laid-out floor)", flush=True)
         try:
             write_aged_floor(config)
-        except FloorError as err:  # the map: nothing has started
+        except (FloorError, ValueError) as err:  # the map or a setting: nothing has started
             print(f"fc-run: error: {err}", file=sys.stderr)
             return 2
         except OSError as err:

@@ -1,7 +1,8 @@
 """Tuning ranges of a map, from its planner and its floor (never from throughput).
 
-    python -m fc_harness.tuning_ranges --map MAP2 --robots 1600 --rho 3,4 --out docs/ranges/
-    python -m fc_harness.tuning_ranges --map MAP2 --robots 1600 --rho 4 --weights seconds --out docs/ranges/
+    python -m fc_harness.tuning_ranges --map MAP2 --robots 1600 --rho 3 --every 5 --samples 3000 --out docs/ranges/
+    python -m fc_harness.tuning_ranges --map MAP2 --robots 1600 --rho 3 --every 5 --samples 3000 \\
+        --weights seconds --out docs/ranges/
 
 **Weights** (``--weights``, :mod:`fc_harness.weights`): ``count`` (the
 default) plans with alpha = beta = 1, ``seconds`` with alpha and beta the

@@ -57,7 +57,6 @@ def load(path: Path | str, floor: Floor, planner: Planner, run: dict) -> tuple[S
     return sim, header.get("state", {})
 
 
-
 AGED_FORMAT = "fc_sim_node aged floor 1"
 
 
@@ -83,4 +82,6 @@ def load_aged_floor(path: Path | str, settings: dict) -> list[list[int]]:
     for key, value in settings.items():
         if saved.get(key) != value:
             raise CheckpointError(f"{path}: aged at {key}={saved.get(key)!r}, this run has {key}={value!r}")
+    if not isinstance(doc.get("occupancy"), list):
+        raise CheckpointError(f"{path}: an aged floor without its occupancy")
     return doc["occupancy"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -10,7 +11,7 @@ from fc_sim_node.floor import Floor, FloorError
 
 SCENARIO_KINDS = ("logout", "login")
 
-PUTAWAY_NAMES = ("edge", "deepest", "popularity")
+PUTAWAY_NAMES = ("popularity", "deepest", "edge")
 """``SimConfig.putaway``: where a put-away lowers its pod (docs/simulator.md, "Put-away")."""
 BLOCK_CONFLICTS = ("cells", "block")
 """``SimConfig.block_conflicts``: what keeps a plan and a put-away in one block apart."""
@@ -122,6 +123,14 @@ class SimConfig:
     block_conflicts: str = "cells"
     initial_floor: str = "stowed"
     aging_s: float = 14400.0
+
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any], events: Sequence[ScenarioEvent] = ()) -> SimConfig:
+        """The config of fc_sim_node's parameters ``p`` (its robots, seed,
+        rho, window and model options; ``events`` its scenario): the one
+        place the node and fc-run's aging build it, so both age alike."""
+        return cls(robots=p["robots"], seed=p["seed"], rho=p["rho"], window_s=p["window_s"], events=list(events),
+                   **{k: p[k] for k in MODEL_OPTIONS})
 
     def __post_init__(self) -> None:
         self.events = [ev if isinstance(ev, ScenarioEvent) else ScenarioEvent.from_dict(ev, f"SimConfig.events[{i}]")

@@ -266,7 +266,7 @@ class Digouts:
             req = pending[i]
             b = st.pod_block[req.pod]
             if b == NOT_STORED or st.locked[b] or st.retry_at[b] > now or \
-                    (st.inbound[b] and (st.awaiting_inbound[b] or not st.cell_conflicts)):
+                    (st.inbound[b] and (req.id in st.awaiting_inbound[b] or not st.cell_conflicts)):
                 i += 1
                 continue
             if self._start_plan(req):
@@ -332,8 +332,8 @@ class Digouts:
         if st.cell_conflicts:
             cells = frozenset(c for step in checked.steps for m in step for c in (m.src, m.dst))
             if not cells.isdisjoint(st.reserved[req.block]):
-                # It needs a cell reserved for a pod on its way in: plan again once one is lowered.
-                st.awaiting_inbound[req.block] = True
+                # It needs a cell reserved for a pod on its way in: plan it again once one is lowered.
+                st.awaiting_inbound[req.block].add(req.id)
                 self._metrics.plans_deferred += 1
                 return False
             st.busy[req.block] = cells

@@ -184,14 +184,7 @@ class SimNode(Node):
             floor = load_floor(p["map"])
         except FloorError as err:
             raise StartupError(str(err)) from err
-        config = SimConfig(robots=p["robots"], seed=p["seed"], rho=p["rho"], window_s=p["window_s"],
-                           events=scenario_events(p), **{k: p[k] for k in MODEL_OPTIONS})
-        occupancy = None
-        if p["aged_floor_file"]:
-            try:
-                occupancy = checkpoint.load_aged_floor(p["aged_floor_file"], aged_floor_settings(p))
-            except checkpoint.CheckpointError as err:
-                raise StartupError(str(err)) from err
+        config = SimConfig.from_params(p, scenario_events(p))
         self._p = p
         self._loop: dict = {}  # the run loop's next instants, from a checkpoint
         self._resumed = False  # until the first sync point after a resume
@@ -217,7 +210,7 @@ class SimNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # Built once the planner client exists: aging the floor (aging_s) already asks it for plans.
         self.sim = self._resume(floor) if p["checkpoint_file"] and os.path.exists(p["checkpoint_file"]) \
-            else Simulation(floor, config, self._plan, occupancy=occupancy)
+            else self._fresh(floor, config)
         self.add_post_set_parameters_callback(self._on_params_set)
         self.finished = False  # run() reached duration_s
         self._esc_stamp_s = -math.inf
@@ -340,6 +333,27 @@ class SimNode(Node):
         infos = self.get_publishers_info_by_topic(topic)
         names = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos})
         return ", ".join(names) + f" ({topic})" if names else f"{topic} (no node publishes it now)"
+
+    def _fresh(self, floor, config: SimConfig) -> Simulation:
+        """A new simulation: from the aged floor file when given, else laid
+        out and aged here (aging_s), with the planner's answers; StartupError
+        for a file of another run, or when the planner does not come."""
+        p = self._p
+        if p["aged_floor_file"]:
+            try:
+                occupancy = checkpoint.load_aged_floor(p["aged_floor_file"], aged_floor_settings(p))
+            except checkpoint.CheckpointError as err:
+                raise StartupError(str(err)) from err
+            return Simulation(floor, config, self._plan, occupancy=occupancy)
+        if config.aging_s > 0:
+            self.get_logger().info(f"aging the floor for {config.aging_s:g} sim s (planner {p['planner_service']})")
+            if not self._planner.wait_for_service(timeout_sec=p["startup_timeout_s"]):
+                raise StartupError(f"aging the floor needs the planner, and {p['planner_service']} did not come "
+                                   f"within {p['startup_timeout_s']:g} s (aging_s:=0 starts without it)")
+        try:
+            return Simulation(floor, config, self._plan)
+        except PlannerUnavailable as err:
+            raise StartupError(f"aging the floor: {err}") from err
 
     def _sim_now(self) -> float:
         """Sim time; 0 while the floor is still being aged (no simulation yet)."""

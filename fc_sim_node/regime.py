@@ -53,7 +53,8 @@ nan = math.nan
 
 
 def storage_counts(storage: Storage, floor: Floor) -> dict[str, int]:
-    """Free edge cells, free inner cells and reserved (free, promised to a pod on its way) cells, floor totals."""
+    """Free edge cells, free inner cells and reserved cells (promised to a pod on its way: its cell and walk,
+    or a shuffle's line, whose pods are still in place), floor totals."""
     bnd = floor.boundary
     edge = inner = 0
     for occ in storage.occ:
@@ -152,7 +153,7 @@ def instant(sim: Simulation) -> dict[str, float]:
         # the first reason the dispatcher would skip it for
         if st.locked[b]:
             blocked["locked"] += 1
-        elif st.inbound[b] and (st.awaiting_inbound[b] or not st.cell_conflicts):
+        elif st.inbound[b] and (req.id in st.awaiting_inbound[b] or not st.cell_conflicts):
             blocked["inbound"] += 1
         elif st.retry_at[b] > now:
             blocked["retry"] += 1

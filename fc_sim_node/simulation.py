@@ -298,6 +298,14 @@ class Simulation:
                 reserved[g.block] |= cells
                 inbound[g.block] += 1
         assert reserved == st.reserved and inbound == st.inbound, "reservations out of date"
+        # A running plan holds exactly the cells its moves use; a deferred request waits for a pod on its way in.
+        runs = {run.block: run for run in self.digouts.runs.values()}
+        for b in range(f.n_blocks):
+            run = runs.get(b)
+            want = frozenset(c for step in run.steps for m in step for c in (m.src, m.dst)) \
+                if run is not None and st.cell_conflicts else frozenset()
+            assert st.busy[b] == want, f"block {b}: busy cells out of date"
+            assert not st.awaiting_inbound[b] or st.inbound[b] > 0, f"block {b}: a request waits for no pod"
         for space in stations.space:
             assert len(space.users) <= space.capacity, "station queue space overfull"
         # Every request issued is pending, being dug out, on its way, or presented.

@@ -7,7 +7,7 @@ of its block, on a robot) has block ``NOT_STORED``.
 Put-away (a picked or dug pod going back to storage) is a policy injected
 like the planner: ``PutAwayPolicy.choose`` reserves cells and returns the
 robot's ``StoreGoal``. ``PUTAWAY_POLICIES`` names the built-in ones
-(``putaway_policy``; docs/simulator.md, "Put-away"): a laden robot enters a
+(``SimConfig.putaway``; docs/simulator.md, "Put-away"): a laden robot enters a
 block by a free edge cell and reaches only the cells joined to it through
 free cells.
 """
@@ -46,7 +46,10 @@ Inward = Callable[[int], tuple[int, tuple[int, ...]]]
 
 
 class PutAwayPolicy(Protocol):
-    """Chooses where a laden robot stores its pod."""
+    """Chooses where a laden robot stores its pod. A policy may also have
+    ``inward(storage, block, pod)`` (see ``NearestBlockPutAway``): a stowed
+    floor is then laid out with it; without, stowing lowers every pod on
+    the edge cell it enters by."""
 
     def choose(self, storage: Storage, from_node: int, exclude: int | None, pod: int) -> StoreGoal | None:
         """Reserve a cell (never in block ``exclude``) for ``pod``, carried by
@@ -69,9 +72,13 @@ class _WaitingPutAway(NamedTuple):
 class Storage:
     """Pods in blocks, block flags, popularity, and the put-away trips.
 
-    Pods are placed at random (``storage_density`` of each block's cells)
-    and ranked at random for popularity; ``draw_pod`` draws a stored,
-    unrequested pod with weight ``1 / rank^zipf_s``.
+    Each block gets ``storage_density`` of its cells' worth of pods, at
+    random cells, and the pods are ranked at random for popularity (both
+    drawn from ``rng`` first, whatever comes next, so that an aged run and
+    the run it ages for share their pods and ranks); then ``occupancy``,
+    when given, or with ``stow_rng`` the put-away policy, lays them out
+    again. ``draw_pod`` draws a stored, unrequested pod with weight
+    ``1 / rank^zipf_s``.
     """
 
     def __init__(self, floor: Floor, zipf_s: float, rng: random.Random, policy: PutAwayPolicy,
@@ -105,10 +112,10 @@ class Storage:
         self.retry_at = [0.0] * f.n_blocks        # planner back-off ends
         self.reach: list[list[int] | None] = [None] * f.n_blocks   # free edge cells, None when stale
         self.reserved: list[set[int]] = [set() for _ in range(f.n_blocks)]
-        # With cell_conflicts: the cells a running plan uses, and blocks whose
-        # planned request needs cells reserved for pods on their way in.
+        # With cell_conflicts: the cells a running plan uses, and per block the
+        # requests whose plan needs cells reserved for pods on their way in.
         self.busy: list[frozenset[int]] = [frozenset()] * f.n_blocks
-        self.awaiting_inbound = [False] * f.n_blocks
+        self.awaiting_inbound: list[set[int]] = [set() for _ in range(f.n_blocks)]
         ranked = list(range(pod))
         rng.shuffle(ranked)
         self._pod_by_rank = ranked
@@ -318,7 +325,7 @@ class Storage:
         if self.inbound[b] == 0 and self.demand[b]:
             self._digouts.dirty = True
         if self.awaiting_inbound[b]:
-            self.awaiting_inbound[b] = False
+            self.awaiting_inbound[b].clear()
             self._digouts.dirty = True
         if self.waiting:
             self.retry_waiting()

@@ -158,11 +158,30 @@ def test_refinement_climbs_to_the_peak_between_grid_points_and_stops_when_it_gai
     assert surface(best) > surface(grid_best)
     assert abs(best[0] - peak[0]) < 0.2 and abs(best[1] - peak[1]) < 0.2
     assert history[-1]["gain_pct"] < 0.05 and all(h["gain_pct"] >= 0.05 for h in history[1:-1])
-    assert len(history) - 1 == len(asked) < 10 and all(len(a) <= 8 for a in asked)   # never a point twice
+    assert len(history) - 1 == len(asked) < 10
+    flat = [p for a in asked for p in a]
+    assert len(flat) == len(set(flat)) and not set(flat) & set(grid)   # never a point twice
     assert history[1]["step"] == [pytest.approx(5.0 / 8), pytest.approx(4.1 / 8)]
     assert all(ranges[0][0] <= p[0] <= ranges[0][1] and ranges[1][0] <= p[1] <= ranges[1][1] for p in means)
     # with no rounds the oracle is the grid's best
-    assert [h["point"] for h in cmp.refine(grid, evaluate, ranges, 4, 0, 0.5)] == [list(grid_best)]
+    assert [h["point"] for h in cmp.refine(dict(grid), evaluate, ranges, 4, 0, 0.5)] == [list(grid_best)]
+
+
+def test_refinement_stays_in_the_ranges_and_at_the_models_resolution():
+    ranges = ((0.5, 5.5), (0.5, 3.9))
+
+    def corner(p):   # best beyond the ranges' top corner
+        return 1000.0 + p[0] + 10.0 * p[1]
+
+    means = {p: corner(p) for p in [(g, r) for g in cmp.levels(*ranges[0], 2) for r in cmp.levels(*ranges[1], 2)]}
+    history = cmp.refine(means, lambda pts: {p: corner(p) for p in pts}, ranges, 2, rounds=20, stop_pct=0.0,
+                         resolution=(0.125, 0.25))
+    assert history[-1]["point"] == [5.5, 3.9]   # clipped at the top corner
+    assert all(0.5 <= g <= 5.5 and 0.5 <= r <= 3.9 for g, r in means)
+    refined_rho = {r for _, r in means} - {r for _, r in [(g, r) for g in cmp.levels(*ranges[0], 2)
+                                                          for r in cmp.levels(*ranges[1], 2)]}
+    assert all(abs(r / 0.25 - round(r / 0.25)) < 1e-9 or r in (0.5, 3.9) for r in refined_rho)
+    assert min(h["step"][1] for h in history) == 0.25 and len(history) < 21   # it stops: no new point
 
 
 # --- one tiny study ----------------------------------------------------------

@@ -130,8 +130,8 @@ def test_storage_counts_and_target_depths_match_a_direct_count():
     n = f.size
     edge_per_block = n * n - (n - 2) ** 2
     sampler = RegimeSampler(sim)
-    for t in (300.0, 900.0, 1500.0):
-        sim.run_until(t)
+    for t in range(60, 1801, 60):
+        sim.run_until(float(t))
         s = sampler.sample()
         # from where the pods are (pod_block, pod_cell), not from the occupancy grid the sampler reads
         stored = [(b, k) for b, k in zip(st.pod_block, st.pod_cell) if b != NOT_STORED]
@@ -148,8 +148,9 @@ def test_storage_counts_and_target_depths_match_a_direct_count():
             assert s["target_depth_mean"] == pytest.approx(sum(depths) / len(depths))
             assert s["target_depth0_share"] == pytest.approx(depths.count(0) / len(depths))
             assert s["target_depth1_share"] == pytest.approx(depths.count(1) / len(depths))
+        # the dispatcher's rule: a pod on its way in blocks only the requests whose plan needs its cells
         blocked = sum(1 for q in sim.stations.pending
-                      if (b := st.pod_block[q.pod]) == NOT_STORED or st.locked[b] or st.inbound[b]
+                      if (b := st.pod_block[q.pod]) == NOT_STORED or st.locked[b] or q.id in st.awaiting_inbound[b]
                       or st.retry_at[b] > sim.now)
         assert s["pending_blocked"] == blocked
         assert sum(s[f"robots_{k}"] for k in ("idle", "fetch", "in_block", "dig_trip", "to_station", "at_station",
@@ -278,7 +279,7 @@ def report(tmp_path_factory, tiny_map, local_ray):
 
 def test_the_command_writes_json_md_png_and_resumes(report, capsys):
     out, argv = report
-    data = json.loads((out / "tiny_8_regime.json").read_text())
+    data = json.loads((out / "tiny_8_rho2_regime.json").read_text())
     assert sorted(r["name"] for r in data["runs"]) == [f"regime_tiny_8_rho2_g{g}_s{s}" for g in (0, 5) for s in (1, 2)]
     for r in data["runs"]:
         assert [s["t_s"] for s in r["samples"]] == [120.0 * k for k in range(16)]
@@ -287,10 +288,10 @@ def test_the_command_writes_json_md_png_and_resumes(report, capsys):
         assert r["bottleneck"]["binding"] in regime.RANKED
         assert r["trend"]["throughput_per_h"]["n"] == 13   # intervals starting at or after 4 min
     assert set(data["hourly"]) == {"0", "5"}
-    md = (out / "tiny_8_regime.md").read_text()
+    md = (out / "tiny_8_rho2_regime.md").read_text()
     assert "## gamma = 0 (2 seeds" in md and "## gamma = 5 (2 seeds" in md and "## Trend tests" in md
     assert "## Bottleneck" in md and md.count("| g5 s2 |") == 5   # 3 trend rows, flags, bottleneck
-    assert (out / "tiny_8_regime.png").stat().st_size > 10_000
+    assert (out / "tiny_8_rho2_regime.png").stat().st_size > 10_000
     assert len(list((out / "runs").glob("regime_*.json"))) == 4
     capsys.readouterr()
     regime.main(argv)   # everything saved: nothing runs again
@@ -300,7 +301,7 @@ def test_the_command_writes_json_md_png_and_resumes(report, capsys):
 
 def test_the_figure_has_a_labelled_panel_per_measure_and_a_line_per_gamma(report):
     out, _ = report
-    rows = json.loads((out / "tiny_8_regime.json").read_text())["runs"]
+    rows = json.loads((out / "tiny_8_rho2_regime.json").read_text())["runs"]
     fig = regime.plot(rows, None, "tiny", 4.0)
     axes = [ax for ax in fig.axes if ax.get_visible()]
     assert [ax.get_title() for ax in axes] == [p[0] for p in regime.PANELS]

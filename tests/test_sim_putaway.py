@@ -97,15 +97,28 @@ def test_the_walk_to_a_deep_cell_costs_time():
 
 @pytest.mark.parametrize("policy", sorted(PUTAWAY_POLICIES))
 @pytest.mark.parametrize("conflicts", ["cells", "block"])
-def test_invariants_hold_at_every_event(policy, conflicts):
+def test_invariants_hold_at_every_event_and_deferred_plans_start(policy, conflicts):
     rng = random.Random(f"{policy}{conflicts}")
-    sim = make_sim(robots=rng.randint(10, 40), seed=rng.randint(1, 99), rho=rng.choice([1.0, 2.0, 4.0]),
-                   putaway=policy, block_conflicts=conflicts,
-                   events=[{"t_s": 600.0, "kind": "logout", "fraction": 0.5}, {"t_s": 900.0, "kind": "login"}])
-    while sim.next_event_time() <= 1500.0:
+    sim = make_sim(robots=rng.randint(20, 40), seed=rng.randint(1, 99), rho=rng.choice([2.0, 4.0]),
+                   putaway=policy, block_conflicts=conflicts, aging_s=1200.0)
+    deferred, started = set(), set()
+    start = sim.digouts._start_plan
+
+    def watched(req):
+        ok = start(req)
+        (started if ok else deferred).add(req.id) if ok or req.id in sim.storage.awaiting_inbound[req.block] \
+            else None
+        return ok
+    sim.digouts._start_plan = watched
+    while sim.next_event_time() <= 3000.0:
         sim.run_until(sim.next_event_time())
         sim.check_invariants()
     assert sim.summary()["completed"] > 0
+    if conflicts == "cells":   # every deferred request got its plan later, or still waits for a pod on its way
+        waiting = {i for ids in sim.storage.awaiting_inbound for i in ids} | {q.id for q in sim.stations.pending}
+        assert deferred and deferred <= started | waiting and len(deferred & started) > len(deferred) / 2
+    else:
+        assert not deferred
 
 
 def test_pods_go_deep_only_with_a_deep_policy():
@@ -147,7 +160,18 @@ def test_a_plan_needing_a_reserved_cell_waits_and_a_direct_lift_does_not():
     st.occ[5][2 * n + 2] = 100_003
     buried = Request(902, 0, 8, 5, 0.0)
     assert not sim.digouts._start_plan(buried)
-    assert st.awaiting_inbound[5] and sim.metrics.plans_deferred == 1 and not st.locked[5]
+    assert st.awaiting_inbound[5] == {902} and sim.metrics.plans_deferred == 1 and not st.locked[5]
+    # only that request waits: a direct lift in the same block is dispatched
+    st.occ[5][4] = 9                      # pod 9 on edge cell 4
+    st.pod_block[9], st.pod_cell[9] = 5, 4
+    again = Request(903, 0, 9, 5, 0.0)
+    sim.stations.pending.clear()           # the run's own first requests name stand-in cells
+    for q in (buried, again):
+        sim.stations.pending.append(q)
+        sim.stations.pending_by_pod[q.pod] = q
+        st.demand[5] += 1
+    sim.digouts.dispatch()
+    assert again.id in sim.digouts.runs and buried in sim.stations.pending
 
 
 @pytest.mark.parametrize("conflicts, runs", [("block", False), ("cells", True)])
@@ -182,8 +206,13 @@ def test_a_stowed_floor_is_laid_out_by_its_put_away_policy():
     fast = [d for r, d in rank_depth if r < 0.5 * st.n_pods]
     slow = [d for r, d in rank_depth if r >= 0.96 * st.n_pods]
     assert sum(fast) / len(fast) < 0.2 < sum(slow) / len(slow)
-    # edge stows on edge cells only while it can: the rest go to the deepest free cells
-    assert floors["edge", "stowed"].occ != floors["edge", "random"].occ
+    # edge stows on edge cells only while it can, the rest on the deepest free cells
+    for occ in floors["edge", "stowed"].occ:
+        pods = sum(p != FREE for p in occ)
+        edge_full = sum(p != FREE for k, p in enumerate(occ) if depth[k] == 0)
+        assert edge_full == min(pods, 16)
+        if pods > 16:   # the first pod past the edge takes the centre, the deepest cell
+            assert occ[12] != FREE
 
 
 def test_an_aged_floor_starts_from_the_storage_its_own_run_leaves():

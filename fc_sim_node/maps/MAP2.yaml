@@ -4,8 +4,9 @@
 # edge, 32 on the north, 19 on the west and 19 on the east (15.7 robots per
 # station). Stations stand "along the perimeter of a storage area" (Enright
 # & Wurman 2011, Kiva Systems), and a picker is "supported by five to 10
-# mobile robots" (Kiva's CEO, as quoted in the trade press): 25 robots per
-# station on two edges left a quarter of the fleet idle (docs/simulator.md,
+# mobile robots" (Kiva's founder and CEO Mick Mountz, as a trade-press
+# article quotes him: a secondary source): 25 robots per
+# station on two edges left a fifth of the fleet or more idle (docs/simulator.md,
 # "Regime"). 1.2 m cells: 271 m x 173 m.
 name: MAP2
 description: large floor, 1600 robots, 102 stations along the perimeter
