@@ -36,14 +36,16 @@ SIM_SET_BY_HARNESS = {"robots": "--robots", "seed": "--seed/--seeds", "rho": "--
 """SimConfig fields the harness sets itself, and where they come from: ``--sim`` refuses them."""
 
 
-MODEL_VERSION = 3
+MODEL_VERSION = 4
 """Raised by each change that alters runs at the same settings (the
 simulator, the planner's plans, the law): a saved experiment run of another
 version, or of none, is run again (``fc_harness.study.saved_matches``).
 2: the planner of fc8e4b8, which picks other plans among equal-cost optima.
-3: put-away by physics (popularity slotting on a stowed floor aged 4 h,
-cell conflicts between plans and put-aways), dispatch at t = 0, MAP2's
-stations round the perimeter."""
+3: put-away by physics (popularity slotting on a stowed floor, cell
+conflicts between plans and put-aways), dispatch at t = 0, MAP2's stations
+round the perimeter.
+4: the floor aged 4 h at each run's settings; a plan deferred for a pod on
+its way in holds only its own request."""
 
 
 def sim_fields() -> dict[str, dataclasses.Field]:

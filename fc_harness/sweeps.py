@@ -33,7 +33,7 @@ from pathlib import Path
 from esc_tuner_node.throughput import interval_throughput
 from fc_digout.plan import CostWeights
 from fc_harness import runner
-from fc_harness.inprocess import parse_sim_overrides, sim_config
+from fc_harness.inprocess import MODEL_VERSION, parse_sim_overrides, sim_config
 from fc_sim_node.floor import FloorError, load_floor
 from fc_sim_node.simulation import Simulation
 
@@ -65,16 +65,17 @@ def run_one(map_name: str, robots: int, rho: float, gamma: float, seed: int, hou
         "lane_occupancy": statistics.fmean(r.lane_occupancy for r in reports),
         "robot_state_share": s["robot_state_share"],
         "deadlock_recoveries": s["deadlock_recoveries"], "shuffled_putaways": s["shuffled_putaways"],
-        "planner_failures": s["planner_failures"],
+        "planner_failures": s["planner_failures"], "model_version": MODEL_VERSION,
     }
 
 
 RUN_KEYS = ("map", "robots", "rho", "gamma", "seed", "hours", "warmup_min", "sim")
-"""The fields of a row that are its run's settings: a saved row is reused when they all match."""
+"""The fields of a row that are its run's settings: a saved row is reused when they all match and it was
+made by this model (``MODEL_VERSION``)."""
 
 
 def _same_run(saved: dict, want: dict) -> bool:
-    return all(saved.get(k) == want[k] for k in RUN_KEYS)
+    return saved.get("model_version") == MODEL_VERSION and all(saved.get(k) == want[k] for k in RUN_KEYS)
 
 
 def _describe(row: dict) -> str:
