@@ -163,6 +163,11 @@ def check_plan(occupancy: Sequence[int], size: int, boundary: Sequence[bool], ta
     return CheckedPlan(steps, crew_cell, carrier[target], n_dig, n_slide)
 
 
+def plan_cells(steps: Sequence[Sequence[Move]]) -> frozenset[int]:
+    """The block cells a checked plan's moves use (each move's source and destination)."""
+    return frozenset(c for step in steps for m in step for c in (m.src, m.dst))
+
+
 def step_times(step: Sequence[Move], crew_ready: Sequence[float], crew_cell: list[int], now: float,
                kin: Kinematics, n: int) -> dict[int, float]:
     """When each crew robot of ``step`` is done with its moves in it.
@@ -260,13 +265,12 @@ class Digouts:
         pending = self._stations.pending
         if not pending:
             return
-        st, fleet, now = self._storage, self._fleet, self._events.now
+        fleet, now = self._fleet, self._events.now
         i = 0
+        held = self.held
         while i < len(pending) and fleet.idle_count:
             req = pending[i]
-            b = st.pod_block[req.pod]
-            if b == NOT_STORED or st.locked[b] or st.retry_at[b] > now or \
-                    (st.inbound[b] and (req.id in st.awaiting_inbound[b] or not st.cell_conflicts)):
+            if held(req, now) is not None:
                 i += 1
                 continue
             if self._start_plan(req):
@@ -274,6 +278,24 @@ class Digouts:
                 self._metrics.dispatched(req)
             else:
                 i += 1
+
+    def held(self, req: Request, now: float) -> str | None:
+        """Why the dispatcher passes pending ``req`` by now, or None: its pod
+        is off storage (``not_stored``), its block has a plan running
+        (``locked``), a pod on its way in holds it (``inbound``: any pod with
+        block conflicts, one whose cells its plan needs with cell
+        conflicts), or its block is in planner back-off (``retry``)."""
+        st = self._storage
+        b = st.pod_block[req.pod]
+        if b == NOT_STORED:
+            return "not_stored"
+        if st.locked[b]:
+            return "locked"
+        if st.inbound[b] and (req.id in st.awaiting_inbound[b] or not st.cell_conflicts):
+            return "inbound"
+        if st.retry_at[b] > now:
+            return "retry"
+        return None
 
     def free_robot(self, r: int) -> None:
         """Robot ``r`` has nothing to do: give it to a plan waiting for crew, or park it."""
@@ -330,7 +352,7 @@ class Digouts:
             return False
         st = self._storage
         if st.cell_conflicts:
-            cells = frozenset(c for step in checked.steps for m in step for c in (m.src, m.dst))
+            cells = plan_cells(checked.steps)
             if not cells.isdisjoint(st.reserved[req.block]):
                 # It needs a cell reserved for a pod on its way in: plan it again once one is lowered.
                 st.awaiting_inbound[req.block].add(req.id)

@@ -233,12 +233,15 @@ class Metrics:
         self._events.push(t1 + self.window_s, EventKind.WINDOW)
         return report
 
+    def _crossing_open_s(self) -> float:
+        """Robot-seconds queued at segment mouths since the last change, not yet in the areas."""
+        return self.crossing_waiting * (self._events.now - self._crossing_last)
+
     def regime_totals(self) -> RegimeCounters:
         """The regime counters of the run so far (nothing is advanced)."""
-        now = self._events.now
-        open_s = self.crossing_waiting * (now - self._crossing_last)
-        return RegimeCounters(0.0, now, self.dispatch_wait_s, self.dispatches, self.crossing_wait_area + open_s,
-                              self.crossing_waits, self.crossing_waiting)
+        return RegimeCounters(0.0, self._events.now, self.dispatch_wait_s, self.dispatches,
+                              self.crossing_wait_area + self._crossing_open_s(), self.crossing_waits,
+                              self.crossing_waiting)
 
     def areas_now(self) -> tuple[float, float, float]:
         """Robot-seconds in lanes, station-seconds online and request-seconds
@@ -251,10 +254,10 @@ class Metrics:
 
     def regime_window(self) -> RegimeCounters:
         """The regime counters of the open window so far (reset when it closes)."""
-        now, w = self._events.now, self.window
-        open_s = self.crossing_waiting * (now - self._crossing_last)
-        return RegimeCounters(self.window_start, now, w.dispatch_wait_s, w.dispatches,
-                              w.crossing_wait_area + open_s, w.crossing_waits, self.crossing_waiting)
+        w = self.window
+        return RegimeCounters(self.window_start, self._events.now, w.dispatch_wait_s, w.dispatches,
+                              w.crossing_wait_area + self._crossing_open_s(), w.crossing_waits,
+                              self.crossing_waiting)
 
     def station_states(self) -> list[StationSnapshot]:
         st, now = self._stations, self._events.now

@@ -150,13 +150,9 @@ def instant(sim: Simulation) -> dict[str, float]:
         dep = f.depth[st.pod_cell[req.pod]]
         depth_sum += dep
         depths[min(dep, 2)] += 1
-        # the first reason the dispatcher would skip it for
-        if st.locked[b]:
-            blocked["locked"] += 1
-        elif st.inbound[b] and (req.id in st.awaiting_inbound[b] or not st.cell_conflicts):
-            blocked["inbound"] += 1
-        elif st.retry_at[b] > now:
-            blocked["retry"] += 1
+        why = sim.digouts.held(req, now)   # the dispatcher's own rule
+        if why is not None:
+            blocked[why] += 1
     pending = len(stations.pending)
     stored = sum(depths)
     n_blocked = sum(blocked.values())

@@ -33,7 +33,7 @@ from typing import Any
 
 from fc_digout.plan import FREE, DigoutRequest, Plan
 from fc_sim_node.config import RQ4_WINDOW_S, ScenarioEvent, SimConfig, rq4_events
-from fc_sim_node.digout import Digouts, Planner
+from fc_sim_node.digout import Digouts, Planner, plan_cells
 from fc_sim_node.events import EventKind, EventQueue
 from fc_sim_node.fleet import STATE_NAMES, Fleet, RobotState, StoreGoal
 from fc_sim_node.floor import Floor
@@ -220,9 +220,11 @@ class Simulation:
             if goal is not None:
                 occ[goal.block][goal.shift[0] if goal.shift else goal.cell] = p
             else:  # no cell a robot could reach: the first free one
-                b, k = next((b, k) for b, o in enumerate(occ) for k, q in enumerate(o)
-                            if q == FREE and k not in st.reserved[b])
-                occ[b][k] = p
+                free = next(((b, k) for b, o in enumerate(occ) for k, q in enumerate(o)
+                             if q == FREE and k not in st.reserved[b]), None)
+                if free is None:
+                    raise RuntimeError(f"no free cell left on the floor for pod {p}")
+                occ[free[0]][free[1]] = p
         return occ
 
     def next_event_time(self) -> float:
@@ -302,8 +304,7 @@ class Simulation:
         runs = {run.block: run for run in self.digouts.runs.values()}
         for b in range(f.n_blocks):
             run = runs.get(b)
-            want = frozenset(c for step in run.steps for m in step for c in (m.src, m.dst)) \
-                if run is not None and st.cell_conflicts else frozenset()
+            want = plan_cells(run.steps) if run is not None and st.cell_conflicts else frozenset()
             assert st.busy[b] == want, f"block {b}: busy cells out of date"
             assert not st.awaiting_inbound[b] or st.inbound[b] > 0, f"block {b}: a request waits for no pod"
         for space in stations.space:
