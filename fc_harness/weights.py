@@ -46,10 +46,7 @@ def plan_weights(weights: str, floor: Floor | None, config: SimConfig | None = N
     if floor is None:
         raise ValueError(f"weights {weights}: needs the floor (its cell size)")
     from fc_sim_node.config import SimConfig
-    from fc_sim_node.kinematics import Kinematics, operational_weights
+    from fc_sim_node.kinematics import operational_weights, run_kinematics
 
-    c = SimConfig(robots=1) if config is None else config
-    # built as the Simulation builds its own (fc_sim_node/simulation.py)
-    kin = Kinematics(floor.cell_m, c.speed_m_s, c.accel_m_s2, c.turn_s, c.lift_s, c.lower_s)
-    alpha, beta = operational_weights(kin)
+    alpha, beta = operational_weights(run_kinematics(floor.cell_m, SimConfig(robots=1) if config is None else config))
     return {"alpha": alpha, "beta": beta}

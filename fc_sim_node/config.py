@@ -149,14 +149,10 @@ class SimConfig:
         for name in ("unladen_in_lanes", "shuffle_helpers", "direct_lifts"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"SimConfig.{name} must be true or false, got {getattr(self, name)!r}")
-        if self.putaway not in PUTAWAY_NAMES:
-            raise ValueError(f"SimConfig.putaway must be one of {', '.join(PUTAWAY_NAMES)}, got {self.putaway!r}")
-        if self.block_conflicts not in BLOCK_CONFLICTS:
-            raise ValueError(f"SimConfig.block_conflicts must be one of {', '.join(BLOCK_CONFLICTS)}, "
-                             f"got {self.block_conflicts!r}")
-        if self.initial_floor not in INITIAL_FLOORS:
-            raise ValueError(f"SimConfig.initial_floor must be one of {', '.join(INITIAL_FLOORS)}, "
-                             f"got {self.initial_floor!r}")
+        for name, choices in (("putaway", PUTAWAY_NAMES), ("block_conflicts", BLOCK_CONFLICTS),
+                              ("initial_floor", INITIAL_FLOORS)):
+            if getattr(self, name) not in choices:
+                raise ValueError(f"SimConfig.{name} must be one of {', '.join(choices)}, got {getattr(self, name)!r}")
         if isinstance(self.max_plan_failures, bool) or not (isinstance(self.max_plan_failures, int)
                                                              and self.max_plan_failures >= 1):
             raise ValueError(f"SimConfig.max_plan_failures must be an integer >= 1, got {self.max_plan_failures!r}")

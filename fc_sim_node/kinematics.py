@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from fc_sim_node.config import SimConfig
 
 
 class Kinematics:
@@ -41,6 +45,11 @@ class Kinematics:
         if d >= v * v / a:
             return d / v + v / a
         return 2.0 * math.sqrt(d / a)
+
+
+def run_kinematics(cell_m: float, config: SimConfig) -> Kinematics:
+    """The kinematics of a run on cells of ``cell_m`` metres with ``config``'s drive unit."""
+    return Kinematics(cell_m, config.speed_m_s, config.accel_m_s2, config.turn_s, config.lift_s, config.lower_s)
 
 
 def operational_weights(kin: Kinematics) -> tuple[float, float]:

@@ -37,7 +37,7 @@ from fc_sim_node.digout import Digouts, Planner, plan_cells
 from fc_sim_node.events import EventKind, EventQueue
 from fc_sim_node.fleet import STATE_NAMES, Fleet, RobotState, StoreGoal
 from fc_sim_node.floor import Floor
-from fc_sim_node.kinematics import Kinematics
+from fc_sim_node.kinematics import run_kinematics
 from fc_sim_node.lanes import Lanes
 from fc_sim_node.metrics import Metrics, StationSnapshot, WindowReport
 from fc_sim_node.resource import LaneSegment, QueueSpace
@@ -72,8 +72,7 @@ class Simulation:
         self.trace = trace
         seed = config.seed
         self.events = EventQueue()
-        self.kinematics = Kinematics(floor.cell_m, config.speed_m_s, config.accel_m_s2, config.turn_s,
-                                     config.lift_s, config.lower_s)
+        self.kinematics = run_kinematics(floor.cell_m, config)
         policy = putaway or PUTAWAY_POLICIES[config.putaway](floor)
         aged = occupancy if occupancy is not None else age_floor(floor, config, planner, policy)
         self.storage = Storage(floor, config.zipf_s, random.Random(f"{seed}:pods"), policy, config.shuffle_helpers,
