@@ -36,7 +36,7 @@ SIM_SET_BY_HARNESS = {"robots": "--robots", "seed": "--seed/--seeds", "rho": "--
 """SimConfig fields the harness sets itself, and where they come from: ``--sim`` refuses them."""
 
 
-MODEL_VERSION = 4
+MODEL_VERSION = 5
 """Raised by each change that alters runs at the same settings (the
 simulator, the planner's plans, the law): a saved experiment run of another
 version, or of none, is run again (``fc_harness.study.saved_matches``).

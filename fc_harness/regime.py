@@ -501,7 +501,7 @@ def main(argv: list[str] | None = None) -> None:
     report = {"args": vars(args), "ranked": list(RANKED),
               "hourly": {f"{g:g}": table for g, table in by_gamma.items()}, "runs": rows}
     with open(prefix + ".json", "w", encoding="utf-8") as fh:
-        json.dump(clean(report), fh, indent=1, allow_nan=False)
+        json.dump(clean(report), fh, separators=(",", ":"), allow_nan=False)
     with open(prefix + ".md", "w", encoding="utf-8") as fh:
         fh.write(markdown(title, rows, by_gamma, args.warmup_min))
     with warnings.catch_warnings():

@@ -237,7 +237,7 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
     # The floor works aging_s at the run's settings before t = 0 (SimConfig's default, as in process);
     # fc-run ages it ahead, so the simulator answers its services from the start.
     if sim_params.setdefault("aging_s", SimConfig.aging_s) > 0:
-        sim_params["aged_floor_file"] = str(out / "aged_floor.json")   # written by write_aged_floor
+        sim_params["aged_floor_file"] = str(out / "aged_floor.ckpt")   # written by write_aged_floor
     nodes = [
         NodeProcess("recorder", "fc_bag.recorder",
                     extra_args=("--out", str(out / "bag"), "--use-sim-time", "--topics",
@@ -525,28 +525,28 @@ def main(argv=None) -> int:
 def write_aged_floor(config: dict) -> None:
     """Age the floor the simulator starts from, here in process (the same
     core, the A* planner at the planner node's weights and default budgets,
-    so the graph's run equals the in-process mode's), and write it where the
-    simulator's ``aged_floor_file`` points. Does nothing without one.
-    Raises FloorError for a map that does not load, OSError when the file
-    cannot be written."""
+    so the graph's run equals the in-process mode's), and write the aged
+    simulation where the simulator's ``aged_floor_file`` points, with the
+    planner weights it was aged at. Does nothing without one. Raises
+    FloorError for a map that does not load, OSError when the file cannot
+    be written."""
     import functools
 
     from fc_digout.plan import CostWeights
     from fc_sim_node import checkpoint
     from fc_sim_node.floor import load_floor
     from fc_sim_node.node import PARAMS as SIM_PARAMS
-    from fc_sim_node.node import aged_floor_settings
-    from fc_sim_node.simulation import age_floor
+    from fc_sim_node.node import aged_floor_settings, scenario_events
+    from fc_sim_node.simulation import Simulation
     from planner_node.search import plan_digout
 
     p = {spec.name: spec.default for spec in SIM_PARAMS} | config["sim"]
     if not p["aged_floor_file"]:
         return
-    cfg = SimConfig.from_params(p)
     weights = {**config["plan_weights"], "gamma": config["gamma0"]}
-    occupancy = age_floor(load_floor(p["map"]), cfg, functools.partial(plan_digout, weights=CostWeights(**weights)))
-    assert occupancy is not None
-    checkpoint.save_aged_floor(p["aged_floor_file"], {**aged_floor_settings(p), **weights}, occupancy)
+    sim = Simulation(load_floor(p["map"]), SimConfig.from_params(p, scenario_events(p)),
+                     functools.partial(plan_digout, weights=CostWeights(**weights)))
+    checkpoint.save(p["aged_floor_file"], sim, aged_floor_settings(p), {"aged_with_weights": weights})
 
 
 def _main(argv) -> int:

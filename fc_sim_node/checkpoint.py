@@ -55,33 +55,3 @@ def load(path: Path | str, floor: Floor, planner: Planner, run: dict) -> tuple[S
     except ValueError as err:
         raise CheckpointError(f"{path}: {err}") from None
     return sim, header.get("state", {})
-
-
-AGED_FORMAT = "fc_sim_node aged floor 1"
-
-
-def save_aged_floor(path: Path | str, settings: dict, occupancy: list[list[int]]) -> None:
-    """Write an aged floor (``age_floor``'s occupancy) with the ``settings``
-    it was aged at (JSON-able) to ``path``, atomically. Raises
-    fc_bag.fsio.WriteError when the file cannot be written."""
-    doc = {"format": AGED_FORMAT, "settings": settings, "occupancy": occupancy}
-    write_atomic(path, json.dumps(doc, separators=(",", ":")).encode())
-
-
-def load_aged_floor(path: Path | str, settings: dict) -> list[list[int]]:
-    """The occupancy in the aged-floor file ``path``. CheckpointError when it
-    is unreadable, of another format, or was aged at settings other than
-    ``settings`` (the first that differs is named)."""
-    try:
-        doc = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as err:
-        raise CheckpointError(f"{path}: not an aged floor: {err}") from None
-    if not isinstance(doc, dict) or doc.get("format") != AGED_FORMAT:
-        raise CheckpointError(f"{path}: not an aged floor of format {AGED_FORMAT!r}")
-    saved = doc.get("settings", {})
-    for key, value in settings.items():
-        if saved.get(key) != value:
-            raise CheckpointError(f"{path}: aged at {key}={saved.get(key)!r}, this run has {key}={value!r}")
-    if not isinstance(doc.get("occupancy"), list):
-        raise CheckpointError(f"{path}: an aged floor without its occupancy")
-    return doc["occupancy"]

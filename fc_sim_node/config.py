@@ -92,8 +92,7 @@ class SimConfig:
     each block's pods out as its put-away policy stows them, "random" at
     random cells; ``aging_s`` > 0 then has the floor work that long at the
     run's own settings (same seed and planner, no scenario events) and
-    starts the run from the storage it leaves (``settled_occupancy``), with
-    every robot idle and no request issued. ``direct_lifts`` lifts a target
+    goes on from there with the clock back at 0 (``Simulation._age``). ``direct_lifts`` lifts a target
     already on a boundary cell without asking the planner (its answer under
     any weights, so runs are the same with the A* planner); False asks for
     every target, for tools that record what the planner is asked.

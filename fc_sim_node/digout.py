@@ -257,6 +257,11 @@ class Digouts:
     def connect(self, lanes: Lanes, stations: Stations, storage: Storage, metrics: Metrics) -> None:
         self._lanes, self._stations, self._storage, self._metrics = lanes, stations, storage, metrics
 
+    def rebase(self, t_s: float) -> None:
+        """Time ``t_s`` becomes the new zero: when each running plan's crew is ready moves back by it."""
+        for run in self.runs.values():
+            run.crew_ready = [t - t_s for t in run.crew_ready]
+
     # ------------------------------------------------------------ dispatching
 
     def dispatch(self) -> None:

@@ -48,6 +48,12 @@ class EventQueue:
         self._seq += 1
         heapq.heappush(self.heap, (t, self._seq, kind, a, b))
 
+    def rebase(self, t_s: float) -> None:
+        """Make time ``t_s`` the new zero: ``now`` and every pending event move back by ``t_s``."""
+        self.now -= t_s
+        self.heap = [(t - t_s, *rest) for t, *rest in self.heap]
+        heapq.heapify(self.heap)
+
     def next_time(self) -> float:
         """Time of the next pending event (inf when none)."""
         return self.heap[0][0] if self.heap else math.inf

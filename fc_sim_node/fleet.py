@@ -159,6 +159,12 @@ class Fleet:
                 return robots.pop()
         return -1
 
+    def rebase(self) -> None:
+        """The run's clock restarts now (at 0): each robot's state counts from
+        it, the time spent in states so far is forgotten."""
+        self.since = [0.0] * self.n
+        self.state_time = [0.0] * len(RobotState)
+
     def state_shares(self, now: float) -> list[float]:
         """Share of robot time spent in each state so far."""
         times = list(self.state_time)

@@ -54,6 +54,12 @@ class Lanes:
     def connect(self, stations: Stations, storage: Storage) -> None:
         self._stations, self._storage = stations, storage
 
+    def rebase(self, t_s: float) -> None:
+        """Time ``t_s`` becomes the new zero: when each crossing and segment end clears moves back by it."""
+        self.crossing_free = [t - t_s for t in self.crossing_free]
+        for seg in self.segments:
+            seg.last_exit -= t_s
+
     # ------------------------------------------------------------ holding
 
     def release_hold(self, r: int) -> None:

@@ -17,6 +17,7 @@ kept as run totals (``regime_totals``) and per open window
 from __future__ import annotations
 
 import collections
+import heapq
 import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -139,6 +140,20 @@ class Metrics:
 
     def connect(self, stations: Stations) -> None:
         self._stations = stations
+
+    def restart(self) -> None:
+        """The run's measurements begin now, at time 0 (the clock was just
+        rebased): every counter, integral and total starts from zero, the
+        levels they integrate (robots in lanes, robots queued at crossings)
+        are kept, and the first window closes at ``window_s``."""
+        lane_robots, crossing_waiting, stations = self.lane_robots, self.crossing_waiting, self._stations
+        self.__init__(self.floor, self._events, self._fleet, self.window_s)  # type: ignore[misc]
+        self.lane_robots, self.crossing_waiting = lane_robots, crossing_waiting
+        self.connect(stations)
+        q = self._events
+        q.heap = [e for e in q.heap if e[2] != EventKind.WINDOW]
+        heapq.heapify(q.heap)
+        q.push(self.window_s, EventKind.WINDOW)
 
     # ------------------------------------------------------------ integrals
 

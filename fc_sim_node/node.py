@@ -109,18 +109,19 @@ PARAMS = (
     ParamSpec("block_conflicts", SimConfig.block_conflicts, "Model: a plan and put-aways share a block where "
               "their cells do not meet (cells), or keep out of each other's block (block)", read_only=True,
               choices=BLOCK_CONFLICTS),
-    ParamSpec("aging_s", 0.0, "Model: sim seconds the floor has worked at the run's settings before t = 0 (its "
-              "storage is the run's start). Without aged_floor_file the node ages it at start-up, asking the "
-              "planner, before it answers its services; fc-run ages it ahead (4 h unless --sim aging_s)",
-              0.0, 1e6, read_only=True),
-    ParamSpec("aged_floor_file", "", "The floor at t = 0, aged aging_s ahead at this run's settings (fc-run writes "
-              "it); '' = none", read_only=True),
+    ParamSpec("aging_s", 0.0, "Model: sim seconds the floor has worked at the run's settings before t = 0 (the "
+              "run goes on from the floor, fleet and requests that work left). Without aged_floor_file the node "
+              "ages it at start-up, asking the planner, before it answers its services; fc-run ages it ahead "
+              "(4 h unless --sim aging_s)", 0.0, 1e6, read_only=True),
+    ParamSpec("aged_floor_file", "", "The run's start, aged aging_s ahead at this run's settings (a checkpoint "
+              "file; fc-run writes it); '' = none", read_only=True),
     ParamSpec("initial_floor", SimConfig.initial_floor, "Model: pods at start stand as the put-away policy "
               "stows them (stowed) or at random cells (random)", read_only=True, choices=INITIAL_FLOORS),
 )
 
 
-AGED_FLOOR_KEYS = ("map", "robots", "seed", *MODEL_OPTIONS)
+AGED_FLOOR_KEYS = ("map", "robots", "seed", "window_s", "logout_fraction", "logout_time_s", "login_time_s",
+                   *MODEL_OPTIONS)
 """The simulator parameters an aged floor file must have been aged at (not
 rho: it was the run's initial rho, and a respawned simulator is started
 with the value the tuner set since)."""
@@ -218,8 +219,7 @@ class SimNode(Node):
         self._pace_anchor = None
 
     # --- checkpoints -------------------------------------------------------
-    _RUN_KEYS = ("map", "robots", "seed", "duration_s", "window_s", "lockstep", "sync_period_s", "clock_period_s",
-                 "logout_fraction", "logout_time_s", "login_time_s", *MODEL_OPTIONS)
+    _RUN_KEYS = (*AGED_FLOOR_KEYS, "duration_s", "lockstep", "sync_period_s", "clock_period_s")
     """The settings a checkpoint must share with the run that resumes it."""
 
     def _resume(self, floor) -> Simulation:
@@ -341,10 +341,12 @@ class SimNode(Node):
         p = self._p
         if p["aged_floor_file"]:
             try:
-                occupancy = checkpoint.load_aged_floor(p["aged_floor_file"], aged_floor_settings(p))
-            except checkpoint.CheckpointError as err:
-                raise StartupError(str(err)) from err
-            return Simulation(floor, config, self._plan, occupancy=occupancy)
+                sim, _ = checkpoint.load(p["aged_floor_file"], floor, self._plan, aged_floor_settings(p))
+            except (OSError, checkpoint.CheckpointError) as err:
+                raise StartupError(f"cannot start from the aged floor {p['aged_floor_file']}: {err}") from err
+            if sim.rho != config.rho:  # a respawn after the tuner moved rho
+                sim.set_rho(config.rho)
+            return sim
         if config.aging_s > 0:
             self.get_logger().info(f"aging the floor for {config.aging_s:g} sim s (planner {p['planner_service']})")
             if not self._planner.wait_for_service(timeout_sec=p["startup_timeout_s"]):

@@ -22,7 +22,6 @@ seeded from ``SimConfig.seed``; the event heap is keyed ``(time, seq)``.
 from __future__ import annotations
 
 import copyreg
-import dataclasses
 import heapq
 import io
 import math
@@ -42,7 +41,7 @@ from fc_sim_node.lanes import Lanes
 from fc_sim_node.metrics import Metrics, StationSnapshot, WindowReport
 from fc_sim_node.resource import LaneSegment, QueueSpace
 from fc_sim_node.stations import Stations
-from fc_sim_node.storage import NOT_STORED, PUTAWAY_POLICIES, NearestBlockPutAway, PutAwayPolicy, Storage
+from fc_sim_node.storage import PUTAWAY_POLICIES, NearestBlockPutAway, PutAwayPolicy, Storage
 
 Trace = Callable[[float, EventKind, Any, Any], None]
 
@@ -56,28 +55,28 @@ class Simulation:
     handled (no plan: the request waits ``retry_s`` and after
     ``max_plan_failures`` failures its station asks for another pod).
     ``putaway`` chooses where pods go back to storage (default: the policy
-    ``config.putaway`` names). ``occupancy`` (one list of cells per block)
-    is the storage at t = 0 when given, e.g. ``age_floor``'s, made ahead;
-    otherwise the floor is laid out (``initial_floor``) and aged
-    (``aging_s``, :func:`age_floor`) here. ``trace``, when given, is called with every
-    event as it is processed: ``(time, kind, a, b)``.
+    ``config.putaway`` names). The floor is laid out (``initial_floor``)
+    and, with ``aging_s`` > 0, worked that long at the run's own settings
+    (this planner, no scenario events, no trace); that moment becomes t = 0
+    (:meth:`_age`), so the run starts with the floor, the fleet and the
+    requests as that work left them. :meth:`checkpoint` keeps such a start
+    for another process. ``trace``, when given, is called with every event
+    as it is processed: ``(time, kind, a, b)``.
     Raises ValueError/FloorError from ``SimConfig.validate``.
     """
 
     def __init__(self, floor: Floor, config: SimConfig, planner: Planner,
-                 putaway: PutAwayPolicy | None = None, trace: Trace | None = None,
-                 occupancy: list[list[int]] | None = None):
+                 putaway: PutAwayPolicy | None = None, trace: Trace | None = None):
         config.validate(floor)
         self.floor, self.cfg = floor, config
-        self.trace = trace
+        self.trace: Trace | None = None
         seed = config.seed
         self.events = EventQueue()
         self.kinematics = run_kinematics(floor.cell_m, config)
         policy = putaway or PUTAWAY_POLICIES[config.putaway](floor)
-        aged = occupancy if occupancy is not None else age_floor(floor, config, planner, policy)
         self.storage = Storage(floor, config.zipf_s, random.Random(f"{seed}:pods"), policy, config.shuffle_helpers,
                                config.block_conflicts == "cells",
-                               random.Random(f"{seed}:stow") if config.initial_floor == "stowed" else None, aged)
+                               random.Random(f"{seed}:stow") if config.initial_floor == "stowed" else None)
         self.fleet = Fleet(floor, config.robots)
         self.metrics = Metrics(floor, self.events, self.fleet, config.window_s)
         self.lanes = Lanes(floor, self.events, self.kinematics, self.fleet, self.metrics, config.deadlock_timeout_s,
@@ -92,18 +91,34 @@ class Simulation:
         self.digouts.connect(self.lanes, self.stations, self.storage, self.metrics)
         self.metrics.connect(self.stations)
         self.set_rho(config.rho)
-        self._rng_scenario = random.Random(f"{seed}:scenario")
-        self.event_times_s: list[float] = []  # scenario event times, drawn ones included
-        for i, ev in enumerate(config.events):
-            t_s = self._rng_scenario.uniform(*RQ4_WINDOW_S) if ev.t_s is None else ev.t_s
-            self.event_times_s.append(float(t_s))
-            self.events.push(float(t_s), _SCENARIO, i, 0)
         self.events.push(config.window_s, _WINDOW)
         self._handlers: tuple[Callable[[Any, Any], None] | None, ...] = (
             self.lanes.on_seg_end, self.digouts.on_step, self.stations.on_at_station, self.stations.on_pick_done,
             self.storage.on_stored, self.lanes.on_wait_timeout, None, self._on_scenario, self.digouts.on_retry,
             self.lanes.on_wake, self.lanes.on_head)
         assert len(self._handlers) == len(EventKind)
+        if config.aging_s > 0:
+            self._age(config.aging_s)
+        self.trace = trace
+        self._rng_scenario = random.Random(f"{seed}:scenario")
+        self.event_times_s: list[float] = []  # scenario event times, drawn ones included
+        for i, ev in enumerate(config.events):
+            t_s = self._rng_scenario.uniform(*RQ4_WINDOW_S) if ev.t_s is None else ev.t_s
+            self.event_times_s.append(float(t_s))
+            self.events.push(float(t_s), _SCENARIO, i, 0)
+
+    def _age(self, aging_s: float) -> None:
+        """Work the floor ``aging_s`` (its windows discarded), then make that
+        moment t = 0: every time the state holds moves back by ``aging_s``
+        and the run's measurements start from zero. The run goes on as the
+        longer run would, its clock shifted (up to the rounding of the
+        shifted times: two events a rounding apart may tie, or untie)."""
+        self.run_until(aging_s)
+        self.events.rebase(aging_s)
+        for part in (self.lanes, self.stations, self.storage, self.digouts):
+            part.rebase(aging_s)
+        self.fleet.rebase()
+        self.metrics.restart()
 
     # ------------------------------------------------------------ public API
 
@@ -198,33 +213,6 @@ class Simulation:
             raise ValueError(f"checkpoint version {version!r}, this simulator reads {CHECKPOINT_VERSION}")
         sim.digouts.planner, sim.trace = planner, trace
         return sim
-
-    def settled_occupancy(self) -> list[list[int]]:
-        """Each block's cells as they would stand with every pod off storage
-        put back: a pod on its way in on its reserved cell, any other (on
-        its way to or at a station, or dug out and waiting for a cell) where
-        the put-away policy sends it from the robot's crossing, in robot
-        order. Reserves cells for those: the simulation should not go on."""
-        st, fleet = self.storage, self.fleet
-        occ = [list(o) for o in st.occ]
-        for r in range(fleet.n):
-            p, g = fleet.pod[r], fleet.goal[r]
-            if p >= 0 and st.pod_block[p] == NOT_STORED and type(g) is StoreGoal:
-                occ[g.block][g.shift[0] if g.shift else g.cell] = p
-        for r in range(fleet.n):
-            p, g = fleet.pod[r], fleet.goal[r]
-            if p < 0 or st.pod_block[p] != NOT_STORED or type(g) is StoreGoal:
-                continue
-            goal = st.policy.choose(st, fleet.node[r], None, p)
-            if goal is not None:
-                occ[goal.block][goal.shift[0] if goal.shift else goal.cell] = p
-            else:  # no cell a robot could reach: the first free one
-                free = next(((b, k) for b, o in enumerate(occ) for k, q in enumerate(o)
-                             if q == FREE and k not in st.reserved[b]), None)
-                if free is None:
-                    raise RuntimeError(f"no free cell left on the floor for pod {p}")
-                occ[free[0]][free[1]] = p
-        return occ
 
     def next_event_time(self) -> float:
         """Time of the next pending event (inf when none)."""
@@ -331,22 +319,8 @@ class Simulation:
                 stations.set_online(s, True)
 
 
-def age_floor(floor: Floor, config: SimConfig, planner: Planner,
-              putaway: PutAwayPolicy | None = None) -> list[list[int]] | None:
-    """The storage a floor leaves after working ``config.aging_s`` at the
-    settings of ``config`` (its seed, fleet, rho, model options; no scenario
-    events) with ``planner``: each block's cells, pods still off storage put
-    back (``Simulation.settled_occupancy``). None when ``aging_s`` is 0.
-    Deterministic: the same settings and planner give the same floor."""
-    if config.aging_s <= 0:
-        return None
-    elder = Simulation(floor, dataclasses.replace(config, aging_s=0.0, events=[]), planner, putaway)
-    elder.run_until(config.aging_s)
-    return elder.settled_occupancy()
-
-
 __all__ = ["STATE_NAMES", "NearestBlockPutAway", "Planner", "PutAwayPolicy", "ScenarioEvent", "SimConfig", "Simulation",
-           "StationSnapshot", "WindowReport", "age_floor", "rq4_events"]
+           "StationSnapshot", "WindowReport", "rq4_events"]
 
 
 CHECKPOINT_VERSION = 2

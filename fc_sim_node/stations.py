@@ -87,6 +87,20 @@ class Stations:
         for s in range(len(self.online)):
             self.issue_requests(s)
 
+    def rebase(self, t_s: float) -> None:
+        """Time ``t_s`` becomes the new zero: every request's times move back
+        by it; picks under way, time spent picking and picks served count
+        from the new zero."""
+        presented = [g.request for g in self._fleet.goal
+                     if type(g) is StationGoal and g.request.t_presented is not None]
+        for req in self.live_requests() + presented:
+            req.t_issued -= t_s
+            if req.t_presented is not None:
+                req.t_presented -= t_s
+        self.busy_since = [None if since is None else 0.0 for since in self.busy_since]
+        self.busy_s = [0.0] * len(self.busy_s)
+        self.served = [0] * len(self.served)
+
     def live_requests(self) -> list[Request]:
         """Requests pending, being dug out, or on their way (issued, not presented)."""
         carried = [g.request for g in self._fleet.goal

@@ -74,16 +74,13 @@ class Storage:
 
     Each block gets ``storage_density`` of its cells' worth of pods, at
     random cells, and the pods are ranked at random for popularity (both
-    drawn from ``rng`` first, whatever comes next, so that an aged run and
-    the run it ages for share their pods and ranks); then ``occupancy``,
-    when given, or with ``stow_rng`` the put-away policy, lays them out
-    again. ``draw_pod`` draws a stored, unrequested pod with weight
-    ``1 / rank^zipf_s``.
+    drawn from ``rng`` first); then with ``stow_rng`` the put-away policy
+    lays them out again. ``draw_pod`` draws a stored, unrequested pod with
+    weight ``1 / rank^zipf_s``.
     """
 
     def __init__(self, floor: Floor, zipf_s: float, rng: random.Random, policy: PutAwayPolicy,
-                 shuffle_helpers: bool = True, cell_conflicts: bool = False, stow_rng: random.Random | None = None,
-                 occupancy: Sequence[Sequence[int]] | None = None):
+                 shuffle_helpers: bool = True, cell_conflicts: bool = False, stow_rng: random.Random | None = None):
         f = floor
         self.floor = f
         self.policy = policy
@@ -128,27 +125,9 @@ class Storage:
             self._zipf_cum.append(acc)
         self.home_node = [f.block_exits[b][0][0].node for b in range(f.n_blocks)]
         self.waiting: collections.deque[_WaitingPutAway] = collections.deque()
-        if occupancy is not None:
-            self._lay_out(occupancy)
-        elif stow_rng is not None:
+        if stow_rng is not None:
             for b in range(f.n_blocks):
                 self._stow(b, stow_rng)
-
-    def _lay_out(self, occupancy: Sequence[Sequence[int]]) -> None:
-        """Stand the pods as ``occupancy`` says (one list of cells per block);
-        ValueError unless it holds every pod exactly once, in blocks of the
-        floor's shape."""
-        f = self.floor
-        if len(occupancy) != f.n_blocks or any(len(o) != f.cells_per_block for o in occupancy):
-            raise ValueError(f"occupancy: {f.n_blocks} blocks of {f.cells_per_block} cells needed")
-        placed = sorted(p for o in occupancy for p in o if p != FREE)
-        if placed != list(range(self.n_pods)):
-            raise ValueError(f"occupancy: must hold pods 0..{self.n_pods - 1} once each")
-        self.occ = [list(o) for o in occupancy]
-        for b, occ in enumerate(self.occ):
-            for k, p in enumerate(occ):
-                if p != FREE:
-                    self.pod_block[p], self.pod_cell[p] = b, k
 
     def _stow(self, b: int, rng: random.Random) -> None:
         """Lay block ``b``'s pods out again as its put-away policy would have
@@ -177,6 +156,10 @@ class Storage:
                 stations: Stations, digouts: Digouts, metrics: Metrics) -> None:
         self._events, self._kin, self._fleet, self._lanes = events, kin, fleet, lanes
         self._stations, self._digouts, self._metrics = stations, digouts, metrics
+
+    def rebase(self, t_s: float) -> None:
+        """Time ``t_s`` becomes the new zero: the end of each block's planner back-off moves back by it."""
+        self.retry_at = [t - t_s for t in self.retry_at]
 
     # ------------------------------------------------------------ state
 

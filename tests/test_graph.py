@@ -59,23 +59,30 @@ def test_run_leaves_bag_summary_and_plots(esc_run):
 
 def test_the_simulator_starts_from_the_floor_fc_run_aged(esc_run):
     """fc-run ages the floor in process (4 h at the run's settings) and the simulator starts from that file:
-    the same floor the in-process mode ages for itself (the parity test below holds the runs equal)."""
+    the same aged simulation the in-process mode makes for itself (the parity test below holds the runs equal)."""
     import functools
 
     from fc_digout.plan import CostWeights
+    from fc_sim_node import checkpoint
     from fc_sim_node.floor import load_floor
-    from fc_sim_node.simulation import SimConfig, age_floor
+    from fc_sim_node.node import PARAMS, aged_floor_settings
+    from fc_sim_node.simulation import SimConfig, Simulation
     from planner_node.search import plan_digout
 
-    doc = json.loads((esc_run / "aged_floor.json").read_text())
     summary = json.loads((esc_run / "summary.json").read_text())
     sim = summary["config"]["sim"]
-    assert sim["aging_s"] == 14400.0 and sim["aged_floor_file"] == str(esc_run / "aged_floor.json")
-    assert (doc["settings"]["seed"], doc["settings"]["gamma"]) == (3, summary["config"]["gamma0"])
-    floor = load_floor("MAP1")
-    own = age_floor(floor, SimConfig(robots=sim["robots"], seed=3, rho=sim["rho"]),
-                    functools.partial(plan_digout, weights=CostWeights(gamma=summary["config"]["gamma0"])))
-    assert doc["occupancy"] == own
+    path = esc_run / "aged_floor.ckpt"
+    assert sim["aging_s"] == 14400.0 and sim["aged_floor_file"] == str(path)
+    floor, gamma0 = load_floor("MAP1"), summary["config"]["gamma0"]
+    planner = functools.partial(plan_digout, weights=CostWeights(gamma=gamma0))
+    settings = aged_floor_settings({spec.name: spec.default for spec in PARAMS} | sim)
+    aged, state = checkpoint.load(path, floor, planner, settings)
+    assert aged.now == 0.0 and state["aged_with_weights"]["gamma"] == gamma0
+    own = Simulation(floor, SimConfig(robots=sim["robots"], seed=3, rho=sim["rho"]), planner)
+    assert aged.storage.occ == own.storage.occ and aged.fleet.state == own.fleet.state
+    assert aged.run_until(600.0) == own.run_until(600.0)
+    with pytest.raises(checkpoint.CheckpointError, match="seed=3, this one has 4"):
+        checkpoint.load(path, floor, planner, settings | {"seed": 4})
 
 
 def test_bag_decodes_independently_and_holds_every_topic(esc_run):
@@ -137,7 +144,7 @@ def test_a_bad_map_is_refused_before_the_floor_is_aged(tmp_path):
     proc = _run(tmp_path / "bad", "--map", "NO_SUCH_MAP")
     assert proc.returncode == 2
     assert "fc-run: error:" in proc.stderr and "NO_SUCH_MAP" in proc.stderr and "no such map" in proc.stderr
-    assert "Traceback" not in proc.stderr and not (tmp_path / "bad" / "aged_floor.json").exists()
+    assert "Traceback" not in proc.stderr and not (tmp_path / "bad" / "aged_floor.ckpt").exists()
 
 
 def test_refuses_to_overwrite(esc_run):

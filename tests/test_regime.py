@@ -30,7 +30,7 @@ BIG_BLOCKS["floor"].update(width_cells=22, height_cells=20)
 
 def sim_on(doc, gamma=2.0, **fields):
     planner = functools.partial(greedy_plan, weights=CostWeights(gamma=gamma))
-    return Simulation(build_floor(doc, "small.yaml"), SimConfig(**fields), planner)
+    return Simulation(build_floor(doc, "small.yaml"), SimConfig(**{"aging_s": 0.0, **fields}), planner)
 
 
 def crowded():

@@ -9,6 +9,7 @@ from test_floor import GOOD
 from test_sim_planner import greedy_plan
 
 from fc_digout.plan import FREE, CostWeights
+from fc_sim_node.events import EventKind
 from fc_sim_node.fleet import StoreGoal
 from fc_sim_node.floor import build_floor
 from fc_sim_node.simulation import SimConfig, Simulation
@@ -23,8 +24,9 @@ SMALL["stations"]["list"] = [{"id": f"S{i}", "position": [3 + 7 * i, 0]} for i i
 
 
 def make_sim(**fields):
+    """A small floor's simulation, not aged unless ``aging_s`` is given."""
     floor = build_floor(SMALL, "small.yaml")
-    return Simulation(floor, SimConfig(**{"robots": 20, "seed": 4, "rho": 2.0, **fields}),
+    return Simulation(floor, SimConfig(**{"robots": 20, "seed": 4, "rho": 2.0, "aging_s": 0.0, **fields}),
                       functools.partial(greedy_plan, weights=CostWeights(gamma=2.0)))
 
 
@@ -93,6 +95,12 @@ def test_the_walk_to_a_deep_cell_costs_time():
     assert walk_s((2,), kin) == 0.0
     assert walk_s((2, n + 2, 2 * n + 2), kin) == pytest.approx(kin.stop_to_stop_s(2))
     assert walk_s((2, n + 2, n + 3), kin) == pytest.approx(2 * kin.stop_to_stop_s(1) + kin.turn_s)
+
+
+def test_every_putaway_name_the_config_accepts_is_a_policy():
+    from fc_sim_node.config import PUTAWAY_NAMES
+
+    assert sorted(PUTAWAY_NAMES) == sorted(PUTAWAY_POLICIES)
 
 
 @pytest.mark.parametrize("policy", sorted(PUTAWAY_POLICIES))
@@ -215,47 +223,46 @@ def test_a_stowed_floor_is_laid_out_by_its_put_away_policy():
             assert occ[12] != FREE
 
 
-def test_an_aged_floor_starts_from_the_storage_its_own_run_leaves():
-    fresh = make_sim(robots=30, rho=3.0, aging_s=0.0)
-    elder = make_sim(robots=30, rho=3.0, aging_s=0.0)
-    elder.run_until(1800.0)
-    settled = elder.settled_occupancy()
-    aged = make_sim(robots=30, rho=3.0, aging_s=1800.0)
-    assert aged.storage.occ == settled != fresh.storage.occ
-    assert sorted(p for o in settled for p in o if p != FREE) == list(range(aged.storage.n_pods))
-    # the run itself starts afresh: time 0, robots idle, the same requests as a fresh floor would issue first
-    assert aged.now == 0.0 and aged.fleet.idle_count == 30 and aged.metrics.completed == 0
-    assert [q.pod for q in aged.stations.pending] == [q.pod for q in fresh.stations.pending]
+def _traced(**fields):
+    events = []
+    sim = make_sim(robots=30, rho=3.0, **fields)
+    sim.trace = lambda t, kind, a, b: events.append((t, kind, a, b))
+    return sim, events
+
+
+@pytest.mark.parametrize("aging_s", [1800.0, 1830.5])   # on a window boundary, and off one
+def test_an_aged_run_goes_on_as_the_longer_run_would_with_its_clock_shifted(aging_s):
+    whole, whole_events = _traced(aging_s=0.0)
+    whole.run_until(aging_s)
+    del whole_events[:]
+    done_before = whole.metrics.completed
+    aged, aged_events = _traced(aging_s=aging_s)
+    assert aged.now == 0.0 and aged.metrics.completed == 0 and aged.stations.served == [0, 0, 0]
+    assert aged.storage.occ == whole.storage.occ and aged.fleet.state == whole.fleet.state
+    assert 0 < aged.fleet.idle_count < 30 and aged.stations.pending     # at work, not a fresh start
     aged.check_invariants()
-    assert make_sim(robots=30, rho=3.0, aging_s=1800.0).storage.occ == aged.storage.occ   # deterministic
+    whole.run_until(aging_s + 1800.0)
+    windows = aged.run_until(1800.0)
+    # the same events in the same order, each at its time less aging_s, for the first two minutes (by then
+    # everything carried over, crossings, segment ends, crews and back-offs, has been used; later, two events
+    # a rounding apart in one run may tie in the other and come in the other order); windows apart: they
+    # close on the run's clock
+    def early(events, t0):
+        return [(round(t - t0, 6), kind, a, b) for t, kind, a, b in events if kind != EventKind.WINDOW and t - t0 < 120]
+    assert len(early(aged_events, 0.0)) > 100
+    assert early(aged_events, 0.0) == early(whole_events, aging_s)
+    # the run's own measurements: windows from 0, totals of the run alone, times since its start
+    assert [(w.t_start, w.t_end) for w in windows[:2]] == [(0.0, 60.0), (60.0, 120.0)]
+    done = sum(w.completed for w in windows)
+    assert aged.metrics.completed == done > 0
+    assert done == pytest.approx(whole.metrics.completed - done_before, rel=0.05)
+    assert all(0.0 <= w.mean_retrieval_time_s < 1800.0 for w in windows if w.completed)
+    assert sum(aged.fleet.state_shares(aged.now)) == pytest.approx(1.0)
+    assert all(0.0 <= st.utilisation <= 1.0 for st in aged.station_states())
+    aged.check_invariants()
 
 
-def test_a_bad_occupancy_is_refused():
-    sim = make_sim(aging_s=0.0)
-    occ = [list(o) for o in sim.storage.occ]
-    with pytest.raises(ValueError, match="once each"):
-        sim.storage._lay_out([[FREE] * len(o) for o in occ])
-    with pytest.raises(ValueError, match="blocks of"):
-        sim.storage._lay_out(occ[:-1])
-
-
-def test_an_aged_floor_file_round_trips_and_refuses_another_runs(tmp_path):
-    from fc_sim_node import checkpoint
-
-    sim = make_sim(aging_s=0.0)
-    sim.run_until(600.0)
-    occ = sim.settled_occupancy()
-    path = tmp_path / "aged_floor.json"
-    checkpoint.save_aged_floor(path, {"map": "small", "seed": 4, "gamma": 2.0}, occ)
-    assert checkpoint.load_aged_floor(path, {"map": "small", "seed": 4}) == occ
-    with pytest.raises(checkpoint.CheckpointError, match="aged at seed=4, this run has seed=5"):
-        checkpoint.load_aged_floor(path, {"map": "small", "seed": 5})
-    path.write_text("{}")
-    with pytest.raises(checkpoint.CheckpointError, match="not an aged floor"):
-        checkpoint.load_aged_floor(path, {})
-    # a run given the floor starts from it, as one that ages it itself
-    given = Simulation(build_floor(SMALL, "small.yaml"), SimConfig(robots=20, seed=4, rho=2.0, aging_s=600.0),
-                       functools.partial(greedy_plan, weights=CostWeights(gamma=2.0)), occupancy=occ)
-    aged = make_sim(aging_s=600.0)
-    assert given.storage.occ == aged.storage.occ == occ
-    assert given.run_until(1200.0) == aged.run_until(1200.0)
+def test_an_aged_start_is_deterministic_and_differs_from_a_fresh_one():
+    aged = make_sim(robots=30, rho=3.0, aging_s=900.0)
+    assert make_sim(robots=30, rho=3.0, aging_s=900.0).checkpoint() == aged.checkpoint()
+    assert make_sim(robots=30, rho=3.0, aging_s=0.0).storage.occ != aged.storage.occ
