@@ -343,7 +343,7 @@ class SimNode(Node):
             try:
                 sim, _ = checkpoint.load(p["aged_floor_file"], floor, self._plan, aged_floor_settings(p))
             except (OSError, checkpoint.CheckpointError) as err:
-                raise StartupError(f"cannot start from the aged floor {p['aged_floor_file']}: {err}") from err
+                raise StartupError(f"cannot start from the aged floor: {err}") from err
             if sim.rho != config.rho:  # a respawn after the tuner moved rho
                 sim.set_rho(config.rho)
             return sim
