@@ -45,7 +45,9 @@ version, or of none, is run again (``fc_harness.study.saved_matches``).
 conflicts between plans and put-aways), dispatch at t = 0, MAP2's stations
 round the perimeter.
 4: the floor aged 4 h at each run's settings; a plan deferred for a pod on
-its way in holds only its own request."""
+its way in holds only its own request.
+5: a run goes on from the state its aging left, floor, fleet and requests
+(``Simulation._age``), not from its storage with an idle fleet."""
 
 
 def sim_fields() -> dict[str, dataclasses.Field]:

@@ -233,7 +233,11 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
     }
     if "fc_sim_node" in args.respawn:
         sim_params["checkpoint_file"] = str(out / "sim_checkpoint.bin")
-    sim_params.update(node_overrides("--sim", "fc_sim_node", args.sim, SIM_PARAMS))
+    overrides = node_overrides("--sim", "fc_sim_node", args.sim, SIM_PARAMS)
+    if "aged_floor_file" in overrides:
+        raise ValueError("--sim aged_floor_file: fc-run ages the floor and writes it itself (<out>/aged_floor.ckpt); "
+                         "--sim aging_s=0 starts without one")
+    sim_params.update(overrides)
     # The floor works aging_s at the run's settings before t = 0 (SimConfig's default, as in process);
     # fc-run ages it ahead, so the simulator answers its services from the start.
     if sim_params.setdefault("aging_s", SimConfig.aging_s) > 0:

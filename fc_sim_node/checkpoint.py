@@ -1,4 +1,5 @@
-"""Checkpoint files: a running simulation saved to disk and resumed. No ROS.
+"""Checkpoint files: a running simulation saved to disk and resumed, or an
+aged one started from (fc-run's ``aged_floor_file``). No ROS.
 
 A file is one JSON line (the header: format, the settings that define the
 run, and whatever the caller adds, such as its loop state) followed by the

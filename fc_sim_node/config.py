@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 from fc_sim_node.floor import Floor, FloorError
@@ -134,6 +134,15 @@ class SimConfig:
     def __post_init__(self) -> None:
         self.events = [ev if isinstance(ev, ScenarioEvent) else ScenarioEvent.from_dict(ev, f"SimConfig.events[{i}]")
                        for i, ev in enumerate(self.events)]
+
+    def first_difference(self, other: SimConfig) -> str:
+        """The first field where this config differs from ``other``, as
+        ``name=mine, this run has other's``; '' when they are equal."""
+        for f in fields(self):
+            mine, theirs = getattr(self, f.name), getattr(other, f.name)
+            if mine != theirs:
+                return f"{f.name}={mine!r}, this run has {theirs!r}"
+        return ""
 
     def validate(self, floor: Floor) -> None:
         """Raise ValueError on a bad setting, FloorError when the fleet does not fit."""

@@ -37,6 +37,7 @@ before ``duration_s``.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -344,8 +345,14 @@ class SimNode(Node):
                 sim, _ = checkpoint.load(p["aged_floor_file"], floor, self._plan, aged_floor_settings(p))
             except (OSError, checkpoint.CheckpointError) as err:
                 raise StartupError(f"cannot start from the aged floor: {err}") from err
-            if sim.rho != config.rho:  # a respawn after the tuner moved rho
+            aged_rho = sim.cfg.rho
+            differs = dataclasses.replace(sim.cfg, rho=config.rho).first_difference(config)
+            if differs:
+                raise StartupError(f"cannot start from the aged floor {p['aged_floor_file']}: aged with {differs}")
+            if aged_rho != config.rho:  # a respawn after the tuner moved rho
                 sim.set_rho(config.rho)
+            self.get_logger().info(f"starting from the aged floor {p['aged_floor_file']} (aged {config.aging_s:g} "
+                                   f"sim s at rho {aged_rho:g})")
             return sim
         if config.aging_s > 0:
             self.get_logger().info(f"aging the floor for {config.aging_s:g} sim s (planner {p['planner_service']})")

@@ -97,6 +97,7 @@ class Simulation:
             self.storage.on_stored, self.lanes.on_wait_timeout, None, self._on_scenario, self.digouts.on_retry,
             self.lanes.on_wake, self.lanes.on_head)
         assert len(self._handlers) == len(EventKind)
+        self.aging: dict | None = None   # what the aging did, for the summary (None: not aged)
         if config.aging_s > 0:
             self._age(config.aging_s)
         self.trace = trace
@@ -114,6 +115,9 @@ class Simulation:
         longer run would, its clock shifted (up to the rounding of the
         shifted times: two events a rounding apart may tie, or untie)."""
         self.run_until(aging_s)
+        m = self.metrics
+        self.aging = {"aging_s": aging_s, "completed": m.completed, "planner_calls": m.planner_calls,
+                      "planner_failures": dict(m.planner_failures), "last_planner_exception": m.last_planner_exception}
         self.events.rebase(aging_s)
         for part in (self.lanes, self.stations, self.storage, self.digouts):
             part.rebase(aging_s)
@@ -222,8 +226,13 @@ class Simulation:
         return self.metrics.station_states()
 
     def summary(self) -> dict:
-        """Run totals, JSON-able (no NaN: undefined means are None)."""
-        return self.metrics.summary(self.cfg.seed, self.event_times_s)
+        """Run totals, JSON-able (no NaN: undefined means are None); with
+        ``aging``, what the aging before t = 0 did (its retrievals and planner
+        calls, failures and last exception), which the totals leave out."""
+        out = self.metrics.summary(self.cfg.seed, self.event_times_s)
+        if self.aging is not None:
+            out["aging"] = self.aging
+        return out
 
     def floor_snapshot(self) -> dict:
         """Blocks, pods, robots and stations in cell units, for a marker view."""
@@ -323,7 +332,7 @@ __all__ = ["STATE_NAMES", "NearestBlockPutAway", "Planner", "PutAwayPolicy", "Sc
            "StationSnapshot", "WindowReport", "rq4_events"]
 
 
-CHECKPOINT_VERSION = 2
+CHECKPOINT_VERSION = 3
 """Bumped whenever the simulator's state changes shape."""
 
 

@@ -247,6 +247,7 @@ def test_a_domain_running_another_graph_is_refused_or_avoided(tmp_path):
     ("--sim=robots=1.5", "--sim robots=1.5: expected int"),
     ("--sim=putaway=bogus", "--sim putaway=bogus: putaway must be one of popularity, deepest, edge"),
     ("--sim=aging_s=2e6", "--sim aging_s=2e6: aging_s must be in [0.0, 1000000.0]"),
+    ("--sim=aged_floor_file=x.ckpt", "--sim aged_floor_file: fc-run ages the floor and writes it itself"),
 ])
 def test_bad_node_parameters_are_refused_before_anything_starts(tmp_path, flag, why):
     proc = subprocess.run([sys.executable, "-m", "fc_harness.run", "--out", str(tmp_path / "run"), flag],

@@ -235,7 +235,7 @@ def test_an_aged_run_goes_on_as_the_longer_run_would_with_its_clock_shifted(agin
     whole, whole_events = _traced(aging_s=0.0)
     whole.run_until(aging_s)
     del whole_events[:]
-    done_before = whole.metrics.completed
+    done_before, planner_calls = whole.metrics.completed, whole.metrics.planner_calls
     aged, aged_events = _traced(aging_s=aging_s)
     assert aged.now == 0.0 and aged.metrics.completed == 0 and aged.stations.served == [0, 0, 0]
     assert aged.storage.occ == whole.storage.occ and aged.fleet.state == whole.fleet.state
@@ -255,11 +255,22 @@ def test_an_aged_run_goes_on_as_the_longer_run_would_with_its_clock_shifted(agin
     assert [(w.t_start, w.t_end) for w in windows[:2]] == [(0.0, 60.0), (60.0, 120.0)]
     done = sum(w.completed for w in windows)
     assert aged.metrics.completed == done > 0
+    assert aged.summary()["aging"] == {"aging_s": aging_s, "completed": done_before, "planner_calls": planner_calls,
+                                       "planner_failures": {}, "last_planner_exception": ""}
+    assert "aging" not in whole.summary()
     assert done == pytest.approx(whole.metrics.completed - done_before, rel=0.05)
     assert all(0.0 <= w.mean_retrieval_time_s < 1800.0 for w in windows if w.completed)
     assert sum(aged.fleet.state_shares(aged.now)) == pytest.approx(1.0)
     assert all(0.0 <= st.utilisation <= 1.0 for st in aged.station_states())
     aged.check_invariants()
+
+
+def test_a_config_names_its_first_difference():
+    a = SimConfig(robots=30, seed=4)
+    assert a.first_difference(SimConfig(robots=30, seed=4)) == ""
+    assert a.first_difference(SimConfig(robots=30, seed=5)) == "seed=4, this run has 5"
+    edge = SimConfig(robots=30, seed=4, putaway="edge")
+    assert a.first_difference(edge) == "putaway='popularity', this run has 'edge'"
 
 
 def test_an_aged_start_is_deterministic_and_differs_from_a_fresh_one():
