@@ -26,7 +26,7 @@ import sys
 from datetime import UTC, datetime
 
 from fc_bag.export import export
-from fc_bag.player import add_arguments, play
+from fc_bag.player import add_arguments, play, report
 from fc_bag.reader import Bag, BagError, CorruptBagError
 from fc_bag.recover import recover
 
@@ -93,9 +93,7 @@ def _export(args):
 
 
 def _play(args):
-    stats = play(args, warn=_warn)
-    print(f"played {stats.messages} messages in {stats.wall_s:.3f} s "
-          f"({stats.rate_msgs_per_s:.0f} msgs/s)")
+    report(play(args, warn=_warn), warn=_warn)
     return 0
 
 

@@ -27,7 +27,7 @@ corrupt file without ``--allow-partial``, 2 on bad input.
 import argparse
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
@@ -40,6 +40,10 @@ from fc_bag.reader import Bag, BagError, CorruptBagError
 from fc_bag.ros_glue import dict_to_profile, import_type, start_node, stop_node, stop_on_signals
 
 MIN_DEPTH = 1000
+ACK_WAIT_S = 10.0
+"""Wall seconds the player waits at its end for reliable subscribers to
+acknowledge every message: a burst at ``--rate 0`` can lose packets on the
+way, and their repair waits for the writer's next heartbeat (seconds)."""
 NOT_REPLAYED_WITH_CLOCK = ("/clock", "/parameter_events")
 _CLOCK_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -48,6 +52,7 @@ _CLOCK_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 class PlayStats:
     messages: int
     wall_s: float
+    unacknowledged: list[str] = field(default_factory=list)  # topics some reliable reader did not acknowledge
 
     @property
     def rate_msgs_per_s(self):
@@ -124,7 +129,8 @@ class Player:
 
     def run(self, should_stop=lambda: False):
         """Play the selected messages from bag start + offset; stops early when
-        ``should_stop()`` turns true. Waits up to 2 s for reliable delivery at the end."""
+        ``should_stop()`` turns true. Waits up to ``ACK_WAIT_S`` for reliable
+        delivery at the end; the topics still unacknowledged then are in the stats."""
         info = self._bag.info
         start_ns = (info.start_ns or 0) + self._start_offset_ns
         wall0 = time.monotonic()
@@ -140,9 +146,11 @@ class Player:
             self._publishers[msg.topic].publish(msg.data)
             count += 1
         wall_s = time.monotonic() - wall0
-        for pub in self._publishers.values():
-            pub.wait_for_all_acked(Duration(seconds=2))
-        return PlayStats(messages=count, wall_s=wall_s)
+        pubs = {**self._publishers, **({"/clock": self._clock_pub} if self._clock_pub is not None else {})}
+        deadline = time.monotonic() + ACK_WAIT_S
+        unacked = [topic for topic, pub in pubs.items()
+                   if not pub.wait_for_all_acked(Duration(seconds=max(deadline - time.monotonic(), 0.0)))]
+        return PlayStats(messages=count, wall_s=wall_s, unacknowledged=unacked)
 
     def _wait_until(self, wall0, start_ns, log_time_ns, should_stop):
         target = wall0 + (log_time_ns - start_ns) / 1e9 / self._rate
@@ -196,6 +204,14 @@ def play(args, ros_args=(), *, warn):
         stop_node(context, node, executor)
 
 
+def report(stats: PlayStats, *, warn) -> None:
+    """Print what a replay did; topics a reliable subscriber did not acknowledge go to ``warn(line)``."""
+    print(f"played {stats.messages} messages in {stats.wall_s:.3f} s ({stats.rate_msgs_per_s:.0f} msgs/s)")
+    if stats.unacknowledged:
+        warn(f"not acknowledged by every reliable subscriber within {ACK_WAIT_S:g} s: "
+             f"{', '.join(stats.unacknowledged)}")
+
+
 def main(argv=None):
     """Entry point of ``python -m fc_bag.player``; returns the exit status."""
     raw_argv = sys.argv[1:] if argv is None else list(argv)
@@ -209,8 +225,7 @@ def main(argv=None):
     except (BagError, ValueError, ImportError, AttributeError) as err:
         print(f"fc_bag.player: error: {err}", file=sys.stderr)
         return 1 if isinstance(err, CorruptBagError) else 2
-    print(f"played {stats.messages} messages in {stats.wall_s:.3f} s "
-          f"({stats.rate_msgs_per_s:.0f} msgs/s)")
+    report(stats, warn=lambda line: print(f"fc_bag.player: warning: {line}", file=sys.stderr))
     return 0
 
 
