@@ -170,9 +170,12 @@ def refine(means: dict[Point, float], evaluate, ranges: tuple[tuple[float, float
     means of the points not yet run, added to ``means`` (in place). It stops
     after ``rounds`` rounds, after a round with no new point (the model's
     resolution reached), or after the first round whose best gains less
-    than ``stop_pct`` % over the best before it: a regret is in % of the
-    oracle's throughput, so that gain is how far the round moved every
-    regret. Returns one row per round: ``{"round", "step", "point", "mean",
+    than ``stop_pct`` % over the best before it once every step with a
+    resolution is at it (a coarser round that gains nothing does not show
+    that a finer one will not: MAP1/300's oracle gained nothing at half the
+    grid's spacing and 1.2 % at a quarter, docs/tuners.md): a regret is in
+    % of the oracle's throughput, so that gain is how far the round moved
+    every regret. Returns one row per round: ``{"round", "step", "point", "mean",
     "gain_pct"}``, round 0 the grid's best."""
     def snap(x: float, res: float, lo: float, hi: float) -> float:
         return min(max(round(x / res) * res if res > 0 else x, lo), hi)
@@ -193,7 +196,7 @@ def refine(means: dict[Point, float], evaluate, ranges: tuple[tuple[float, float
         best = choose_oracle(means)
         gain = 100.0 * (means[best] / before - 1.0)
         history.append({"round": k, "step": steps, "point": list(best), "mean": means[best], "gain_pct": gain})
-        if gain < stop_pct:
+        if gain < stop_pct and all(d <= res for d, res in zip(steps, resolution) if res > 0):
             break
     return history
 
@@ -293,8 +296,9 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help="tuners: rounds of local refinement round the grid's best point, each at half the "
                          "spacing before (default %(default)s; 0: the grid alone)")
     ap.add_argument("--refine-stop", type=float, default=0.5,
-                    help="tuners: stop refining after a round that gains less than this %% of throughput: "
-                         "refining further then moves no regret by more (default %(default)s)")
+                    help="tuners: stop refining after a round that gains less than this %% of throughput, once "
+                         "rho's step is at the queue limit's resolution: refining further then moves no regret "
+                         "by more (default %(default)s)")
 
 
 def _spec(a: argparse.Namespace, floor: Floor, seed: int, method: str, gamma0: float | None, rho0: float,

@@ -167,6 +167,23 @@ def test_refinement_climbs_to_the_peak_between_grid_points_and_stops_when_it_gai
     assert [h["point"] for h in cmp.refine(dict(grid), evaluate, ranges, 4, 0, 0.5)] == [list(grid_best)]
 
 
+def test_refinement_does_not_stop_on_a_round_coarser_than_the_models_resolution():
+    """MAP1/300's case (docs/tuners.md): the best rho, 2.25, lies between the grid's 2.04 and round 1's
+    neighbours 1.5 and 2.5; round 1 gains nothing, round 2, at a quarter of the spacing, finds it."""
+    ranges = ((0.5, 5.5), (0.5, 4.6))
+
+    def surface(p):
+        return 1050.0 if abs(p[1] - 2.25) < 0.1 else 1000.0 - abs(p[1] - 2.0375)
+
+    grid = {p: surface(p) for p in [(g, r) for g in cmp.levels(*ranges[0], 4) for r in cmp.levels(*ranges[1], 4)]}
+    history = cmp.refine(dict(grid), lambda pts: {p: surface(p) for p in pts}, ranges, 4, rounds=3, stop_pct=0.5,
+                         resolution=(0.0, 0.25))
+    assert history[1]["gain_pct"] == 0.0 and history[2]["point"][1] == 2.25 and history[2]["gain_pct"] > 4
+    # without a resolution to reach, the first round that gains nothing ends it, as before
+    plain = cmp.refine(dict(grid), lambda pts: {p: surface(p) for p in pts}, ranges, 4, rounds=3, stop_pct=0.5)
+    assert len(plain) == 2 and plain[-1]["gain_pct"] == 0.0
+
+
 def test_refinement_stays_in_the_ranges_and_at_the_models_resolution():
     ranges = ((0.5, 5.5), (0.5, 3.9))
 
