@@ -58,6 +58,11 @@ class EventQueue:
         """Time of the next pending event (inf when none)."""
         return self.heap[0][0] if self.heap else math.inf
 
+    def drop(self, kind: EventKind) -> None:
+        """Unschedule every pending event of one kind."""
+        self.heap = [e for e in self.heap if e[2] != kind]
+        heapq.heapify(self.heap)
+
     def scheduled(self, kind: EventKind) -> list[float]:
         """Times of the pending events of one kind, earliest first."""
         return sorted(e[0] for e in self.heap if e[2] == kind)

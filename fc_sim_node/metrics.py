@@ -17,7 +17,6 @@ kept as run totals (``regime_totals``) and per open window
 from __future__ import annotations
 
 import collections
-import heapq
 import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -150,10 +149,8 @@ class Metrics:
         self.__init__(self.floor, self._events, self._fleet, self.window_s)  # type: ignore[misc]
         self.lane_robots, self.crossing_waiting = lane_robots, crossing_waiting
         self.connect(stations)
-        q = self._events
-        q.heap = [e for e in q.heap if e[2] != EventKind.WINDOW]
-        heapq.heapify(q.heap)
-        q.push(self.window_s, EventKind.WINDOW)
+        self._events.drop(EventKind.WINDOW)
+        self._events.push(self.window_s, EventKind.WINDOW)
 
     # ------------------------------------------------------------ integrals
 
