@@ -68,6 +68,7 @@ import math
 import statistics
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 from esc_tuner_node.checks import clip01, dataclass_fields, finite, json_number, json_object
 
@@ -283,6 +284,30 @@ class TunerBase:
         self._t_k = self._checked_time(t_s)
         return self.states()
 
+    recenters: ClassVar[bool] = False
+    """Whether :meth:`recenter` can move the tuner's estimate (a tuner with a
+    centre point: the ESC law, SPSA)."""
+
+    def recenter(self, name: str, raw: float) -> list[ParameterState]:
+        """Restart the estimate of parameter ``name`` at ``raw`` (raw units,
+        projected onto its range): a bumpless transfer from an operator's
+        value. Filters and the dither phase keep their state. Returns
+        :meth:`states`. Raises ValueError for a tuner that cannot
+        (``recenters`` false), a name it does not tune or a value that is
+        not finite."""
+        if not self.recenters:
+            raise ValueError(f"{type(self).__name__} has no estimate to recenter")
+        names = [p.name for p in self.params]
+        if name not in names:
+            raise ValueError(f"{name!r} is not tuned")
+        index = names.index(name)
+        self._recenter(index, clip01(self.params[index].normalise(finite(raw, f"{name} value"))))
+        return self.states()
+
+    def _recenter(self, index: int, x: float) -> None:
+        """Set parameter ``index``'s estimate to normalised ``x`` (in [0, 1])."""
+        raise NotImplementedError
+
     def _learn(self, dt_s: float, y_n: float) -> None:
         """Learn from the normalised throughput ``y_n`` of the interval of
         ``dt_s`` seconds just measured: computed aside, stored only when valid
@@ -380,6 +405,11 @@ class ExtremumSeeker(TunerBase):
         self._y_hp, self._y_prev = y_hp, y_n
         self._xi, self._xi_lp, self._envelope = xi, xi_lp, envelope
         self._theta_hat = [clip01(step) for step in steps]
+
+    recenters = True
+
+    def _recenter(self, index: int, x: float) -> None:
+        self._theta_hat[index] = x
 
     def _high_pass(self, y_n: float, y_prev: float, h: float) -> float:
         """Backward-Euler high-pass of the normalised throughput."""

@@ -27,6 +27,17 @@ a value would not be finite (that state is not saved). More than
 ``MAX_HELD_REPLAY`` intervals in a row with no window at all (windows resume
 after a gap) are skipped in one hold, with one warning.
 
+Operators: a tuned parameter set by anyone else (``ros2 param set``, a
+Parameters panel) is seen on ``/parameter_events``: a change to a value
+this tuner did not send (an event names the node whose parameter changed,
+not who set it, so a value the tuner itself sent lately counts as its own).
+It is logged, and ``manual_override`` says what follows (docs/esc.md
+"Operators"): ``hold`` (the default) holds every update, setting nothing,
+until ``~/resume`` (std_srvs/Trigger) is called; ``recenter`` restarts the
+estimate (theta_hat) at the operator's value and goes on from there, a
+bumpless transfer (esc and spsa only: the others have no centre to move);
+``ignore`` goes on, so the next update sets the tuner's value again.
+
 At start-up it refuses an unknown ``method``, ``oracle`` without an
 ``<name>.oracle`` for every tuned parameter, a ``state_file`` that is not a
 valid state of its ``method`` for its ``tuned`` parameters, and ``-p`` names
@@ -39,15 +50,18 @@ import json
 import math
 import sys
 import time
+from collections import deque
 from pathlib import Path
 
 import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.msg import ParameterEvent, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.clock import Clock, ClockType, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.qos import qos_profile_parameter_events
+from std_srvs.srv import Trigger
 
 from esc_tuner_node.esc import MAX_NOMINAL_WINDOWS, EscSettings, ParameterState, TunedParameter
 from esc_tuner_node.intake import Refused, WindowIntake
@@ -61,6 +75,11 @@ from fc_ros.qos import ESC_STATE_QOS, THROUGHPUT_QOS
 from fc_ros.run_id import RunFilter
 from fc_ros.time import to_msg, to_s
 from msgs_schema.msg import EscParameter, EscState, Throughput
+
+OVERRIDE_POLICIES = ("hold", "recenter", "ignore")
+"""What the tuner does when someone else sets a parameter it tunes (``manual_override``)."""
+OWN_VALUES = 4
+"""Values the tuner sent to a parameter lately that still count as its own when their event comes in."""
 
 PARAMS = (
     ParamSpec("active", True, "Set the parameters (false: the fixed policy, measuring only)", read_only=True),
@@ -89,6 +108,9 @@ PARAMS = (
     ParamSpec("state_file", "", "JSON file to save the tuner's state to and resume from", read_only=True),
     ParamSpec("pick_capacity", 0.0, "Stations' pick capacity (per hour): windows with more than twice it are "
               "refused; 0 = no check", 0.0, 1e9, read_only=True),
+    ParamSpec("manual_override", "hold", "When someone else sets a tuned parameter: hold (set nothing until "
+              "~/resume), recenter (restart theta_hat at their value) or ignore (the next update overwrites it)",
+              read_only=True, choices=OVERRIDE_POLICIES),
     ParamSpec("set_timeout_s", 10.0, "Wall seconds to wait for a set_parameters answer", 0.1, 3600.0),
 )
 
@@ -164,6 +186,11 @@ class EscTunerNode(Node):
         self._results: dict[int, tuple[bool, str]] = {}
         self._inflight: tuple[float, float] | None = None  # (t_k, y) of an update whose sets are pending
         self._stale = 0
+        self._sent: dict[tuple[str, str], deque[float]] = {}  # (node, name) -> values this tuner set lately
+        self._held_by = ""  # manual_override hold: why updates hold ('' = not held)
+        if p["manual_override"] == "recenter" and not self._tuner.recenters:
+            raise StartupError(f"manual_override recenter needs a tuner with a centre (esc, spsa), "
+                               f"not {p['method']!r}")
 
         self._setters = {
             node: self.create_client(SetParameters, f"/{node}/set_parameters")
@@ -171,6 +198,9 @@ class EscTunerNode(Node):
         }
         self._state_pub = self.create_publisher(EscState, "/esc/state", ESC_STATE_QOS)
         if p["active"]:
+            self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
+                                     qos_profile_parameter_events)
+            self.create_service(Trigger, "~/resume", self._on_resume)
             self._apply_initial()
         if self._resumed and self._t_k > 0:
             # The state of the last update, again: the process this one replaces may have
@@ -252,6 +282,8 @@ class EscTunerNode(Node):
         by_node: dict[str, list[int]] = {}
         for i, s in enumerate(states):
             by_node.setdefault(s.node, []).append(i)
+        for s in states:
+            self._sent.setdefault((s.node, s.name), deque(maxlen=OWN_VALUES)).append(float(s.applied_raw))
         for node, idx in by_node.items():
             req = SetParameters.Request(parameters=[
                 ParameterMsg(name=states[i].name, value=ParameterValue(
@@ -302,6 +334,41 @@ class EscTunerNode(Node):
             elif now - tried > RESEND_S:
                 self._pending[node] = (self._call(node, req), idx, sent, req, now)
         self._finish_if_answered()
+
+    # --- operators -------------------------------------------------------
+    def _on_parameter_event(self, event: ParameterEvent) -> None:
+        """A tuned parameter changed to a value this tuner did not send lately: someone else set it."""
+        node = event.node.lstrip("/")
+        for param in event.changed_parameters:
+            own = self._sent.get((node, param.name))
+            if own is None:
+                continue  # not a parameter this tuner tunes
+            v = param.value
+            value = float(v.double_value if v.type == ParameterType.PARAMETER_DOUBLE else v.integer_value)
+            if value not in own:
+                self._overridden(node, param.name, value)
+
+    def _overridden(self, node: str, name: str, value: float) -> None:
+        what = f"/{node} {name} set to {value:g} by someone else"
+        policy = self._p["manual_override"]
+        if policy == "hold":
+            self._held_by = what
+            self.get_logger().warning(f"{what}: holding (manual_override hold); call ~/resume to hand it back")
+        elif policy == "recenter":
+            self._tuner.recenter(name, value)
+            self._save()
+            self.get_logger().warning(f"{what}: theta_hat restarts there (manual_override recenter)")
+        else:
+            self.get_logger().warning(f"{what}: the next update sets the tuner's value (manual_override ignore)")
+
+    def _on_resume(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success = bool(self._held_by)
+        response.message = (f"resumed: the next update sets the tuner's values again (held since {self._held_by})"
+                            if self._held_by else "not held")
+        if self._held_by:
+            self.get_logger().info(response.message)
+        self._held_by = ""
+        return response
 
     # --- updates -------------------------------------------------------
     def _sim_now(self) -> float | None:
@@ -360,6 +427,10 @@ class EscTunerNode(Node):
             y = measured.rate_per_hour
             if not self._p["active"]:
                 self._publish(t_next, y)
+                continue
+            if self._held_by:
+                self._tuner.hold(t_next)
+                self._publish(t_next, y, hold_reason=f"manual override: {self._held_by}; held until ~/resume")
                 continue
             try:
                 states = self._tuner.update(t_next, y)

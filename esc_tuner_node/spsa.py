@@ -80,6 +80,11 @@ class SpsaTuner(StepTuner):
     def _estimate(self) -> list[float]:
         return list(self._theta)
 
+    recenters = True
+
+    def _recenter(self, index: int, x: float) -> None:
+        self._theta[index] = x
+
     def _gradient(self) -> list[float]:
         return list(self._g)
 

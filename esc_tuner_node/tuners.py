@@ -65,6 +65,15 @@ class Tuner(Protocol):
         """Close [t_k, t_s) without a measurement; the state does not change."""
         ...
 
+    @property
+    def recenters(self) -> bool:
+        """Whether :meth:`recenter` can move the estimate."""
+        ...
+
+    def recenter(self, name: str, raw: float) -> list[ParameterState]:
+        """Restart the estimate of ``name`` at ``raw`` (a tuner with ``recenters``); ValueError otherwise."""
+        ...
+
     def to_dict(self) -> dict:
         """Full JSON-able state."""
         ...

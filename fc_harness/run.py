@@ -226,7 +226,7 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
               "(docs/esc.md \"Weights in operational units\")", file=sys.stderr)
     sim_params = {
         "run_id": run_id, "map": args.map, "robots": args.robots, "seed": args.seed, "duration_s": args.hours * 3600.0,
-        "rho": args.rho, "real_time_factor": args.rtf, "lockstep": args.rtf == 0.0,
+        "rho": args.rho, "real_time_factor": args.rtf, "lockstep": args.rtf == 0.0, "require_full_run": True,
         "sync_period_s": float(esc_params.get("dt_s", 300.0)), "wait_for_subscribers": 3,
         "logout_fraction": args.logout_fraction, "logout_time_s": args.logout_time_s,
         "floor_view_period_s": args.floor_view_s,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import faulthandler
 import re
+import signal
 import sys
 from collections.abc import Callable
 
@@ -11,6 +12,7 @@ import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from fc_ros.params import check_overrides
 
@@ -41,9 +43,34 @@ def spin_until_shutdown(node: Node) -> None:
         executor.spin_once(timeout_sec=WAKE_PERIOD_S)
 
 
+def _own_stop_signals(on_stop: Callable[[str], None]) -> Callable[[Node], None]:
+    """Take SIGINT and SIGTERM from rclpy (whose handler shuts the context
+    down at once). Until the node exists either raises KeyboardInterrupt;
+    then the first calls ``on_stop(<signal name>)`` and the node winds down
+    itself, context alive; a second raises KeyboardInterrupt. Returns the
+    function that hands the node over."""
+    seen: list[str] = []
+    built: list[Node] = []
+
+    def handler(signum, _frame):
+        if not built or seen:
+            raise KeyboardInterrupt
+        seen.append(signal.Signals(signum).name)
+        on_stop(seen[0])
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, handler)
+    return built.append
+
+
 def run_node(name: str, make: Callable[[], Node], spin: Callable[[Node], None] = spin_until_shutdown,
-             args=None) -> int:
+             args=None, on_stop: Callable[[Node, str], None] | None = None) -> int:
     """Run one node until Ctrl-C, SIGTERM or ``spin`` returns.
+
+    With ``on_stop``, the first SIGINT or SIGTERM after the node is made
+    calls ``on_stop(node, signal name)`` instead of shutting the context
+    down, so that ``spin`` can end the node's work with the context still
+    up (publish what it has); a second one stops it as without.
 
     Returns the process exit code: 0 on a normal end, 2 when the node refused
     to start (the reason goes to stderr, one line, prefixed by ``name``):
@@ -52,16 +79,21 @@ def run_node(name: str, make: Callable[[], Node], spin: Callable[[Node], None] =
     (:func:`fc_ros.params.check_overrides`, run once ``make`` has declared
     everything), or a StartupError or ValueError from ``make``.
     """
+    node = None
+    handover = None if on_stop is None else _own_stop_signals(lambda sig: on_stop(node, sig))
     try:
-        rclpy.init(args=args)  # also turns SIGINT and SIGTERM into a clean shutdown
+        # Without on_stop, rclpy turns SIGINT and SIGTERM into a clean shutdown.
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.ALL if on_stop is None
+                   else SignalHandlerOptions.NO)
     except RuntimeError as err:  # rclpy's RCLError: arguments it cannot parse
         print(f"{name}: {_SOURCE_LOCATION.sub('', str(err))}", file=sys.stderr)
         return 2
-    node = None
     try:
         try:
             node = make()
             check_overrides(node)
+            if handover is not None:
+                handover(node)
         except (ParameterException, StartupError, ValueError) as err:
             print(f"{name}: {err}", file=sys.stderr)
             return 2

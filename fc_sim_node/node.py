@@ -29,10 +29,16 @@ included) is saved there at each sync point, after the tuner's state for it
 resumes from it, so a respawned simulator continues the run it replaces (in
 lockstep, event for event). A file saved with other run settings is refused.
 
-Exit codes: 0 when the run reached ``duration_s`` (or, with ``duration_s``
-0, was stopped); 2 when the node refused to start; 3 when the run could not
-finish: the planner or the tuner stopped answering, or a signal stopped it
-before ``duration_s``.
+Stopping: Ctrl-C or SIGTERM ends the run where it is. The node publishes
+the summary of what it ran (``incomplete`` in it says where it stopped),
+keeps its checkpoint file (the last sync point: a restart resumes there)
+and exits 0, as a ROS node does; a second signal stops it at once.
+
+Exit codes: 0 when the run reached ``duration_s`` or was stopped by a
+signal; 2 when the node refused to start; 3 when the run could not finish:
+the planner or the tuner stopped answering, or, with ``require_full_run``
+(fc-run sets it: it asked for the whole run), a signal stopped it before
+``duration_s``.
 """
 
 from __future__ import annotations
@@ -116,6 +122,8 @@ PARAMS = (
               "(4 h unless --sim aging_s)", 0.0, 1e6, read_only=True),
     ParamSpec("aged_floor_file", "", "The run's start, aged aging_s ahead at this run's settings (a checkpoint "
               "file; fc-run writes it); '' = none", read_only=True),
+    ParamSpec("require_full_run", False, "A run a signal stops before duration_s exits 3, an error (fc-run sets "
+              "it); false: it exits 0 with the summary of what it ran", read_only=True),
     ParamSpec("initial_floor", SimConfig.initial_floor, "Model: pods at start stand as the put-away policy "
               "stows them (stowed) or at random cells (random)", read_only=True, choices=INITIAL_FLOORS),
 )
@@ -133,6 +141,8 @@ def aged_floor_settings(p: dict) -> dict:
     return {k: p[k] for k in AGED_FLOOR_KEYS}
 
 
+PLAN_CLIENT_NODE = "_fc_sim_node_planner_client"
+"""The simulator's hidden helper node that asks the planner for plans."""
 CLOCK_HOLD_S = 0.5
 """Wall seconds between /clock messages while sim time holds at a sync point."""
 END_ACK_S = 1.0
@@ -141,6 +151,10 @@ END_ACK_S = 1.0
 
 class RunError(Exception):
     """The run cannot go on (planner gone, tuner silent in lockstep)."""
+
+
+class Stopped(Exception):
+    """A stop signal came: the run ends where it is (:meth:`SimNode.request_stop`)."""
 
 
 def throughput_msg(r: WindowReport, run_id: str = "") -> Throughput:
@@ -194,12 +208,16 @@ class SimNode(Node):
         self._run = RunFilter(p["run_id"], self._warn_foreign)
         self._last_esc: EscState | None = None
         self.planner_timeouts = 0
+        self.stop_signal = ""  # the signal that stopped the run ('' = none)
+        self.finished = False  # run() reached duration_s
 
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self)
         # Plans are awaited on a node of their own: its wait set holds one client, not
-        # this node's services and topics, which makes each round trip cheaper.
-        self._plan_node = rclpy.create_node("fc_sim_node_planner_client", context=self.context,
+        # this node's services and topics, which makes each round trip cheaper, and no
+        # other callback runs in the middle of an event. It is hidden (the leading
+        # underscore): `ros2 node list` shows the simulator as one node, `--all` both.
+        self._plan_node = rclpy.create_node(PLAN_CLIENT_NODE, context=self.context,
                                             start_parameter_services=False, enable_rosout=False)
         self._plan_executor = SingleThreadedExecutor(context=self.context)
         self._plan_executor.add_node(self._plan_node)
@@ -214,7 +232,6 @@ class SimNode(Node):
         self.sim = self._resume(floor) if p["checkpoint_file"] and os.path.exists(p["checkpoint_file"]) \
             else self._fresh(floor, config)
         self.add_post_set_parameters_callback(self._on_params_set)
-        self.finished = False  # run() reached duration_s
         self._esc_stamp_s = -math.inf
         self.create_subscription(EscState, "/esc/state", self._on_esc_state, LATCHED_QOS)
         self._pace_anchor = None
@@ -292,6 +309,7 @@ class SimNode(Node):
         t0 = sent = time.monotonic()
         future, gone = self._planner.call_async(msg), False
         while not future.done():
+            self._check_stop()
             try:
                 self._plan_executor.spin_once(timeout_sec=0.01)
             except ExternalShutdownException:  # a signal: not a failed plan, the run stops (_spin)
@@ -384,10 +402,19 @@ class SimNode(Node):
         executor = executor or self._executor
         deadline = time.monotonic() + timeout_s
         while not condition():
+            self._check_stop()
             if time.monotonic() > deadline:
                 return False
             executor.spin_once(timeout_sec=0.01)
         return True
+
+    def request_stop(self, signal_name: str) -> None:
+        """End the run where it is (a signal handler calls it): the waits raise Stopped."""
+        self.stop_signal = self.stop_signal or signal_name
+
+    def _check_stop(self) -> None:
+        if self.stop_signal:
+            raise Stopped(self.stop_signal)
 
     def _wait_at_sync(self, t_sync: float) -> None:
         """Hold sim time at sync point ``t_sync`` until ``/esc/state`` for it
@@ -433,7 +460,8 @@ class SimNode(Node):
         duration = self._p["duration_s"]
         if self.finished or duration <= 0:
             return None
-        return (f"stopped at t={self.sim.now:g} s, before the end of the run (duration_s {duration:g}): "
+        by = f" by {self.stop_signal}" if self.stop_signal else ""
+        return (f"stopped{by} at t={self.sim.now:g} s, before the end of the run (duration_s {duration:g}): "
                 "the run is incomplete")
 
     # --- the run loop ------------------------------------------------------
@@ -456,6 +484,7 @@ class SimNode(Node):
         wall0, sim0 = self._pace_anchor
         due = wall0 + (t_s - sim0) / rtf
         while (left := due - time.monotonic()) > 0 and self.context.ok():
+            self._check_stop()
             self._executor.spin_once(timeout_sec=min(left, 0.05))
 
     def _publish_windows(self, reports: list[WindowReport]) -> None:
@@ -487,10 +516,24 @@ class SimNode(Node):
         self._floor_pub.publish(floor_markers(scaled, to_msg(t_s)))
 
     def run(self) -> None:
-        """Run to ``duration_s`` (or until shut down), then publish the summary."""
+        """Run to ``duration_s`` (or until a stop signal), then publish the summary."""
         p = self._p
         self._wait_for_start()
         run_t0 = time.monotonic()  # the run's own wall time, start-up and the wait for subscribers excluded
+        try:
+            self._run_loop()
+        except Stopped:
+            pass
+        if not self.context.ok():
+            return  # shut down from outside: nothing can be published
+        self.finished = self.sim.now >= (p["duration_s"] if p["duration_s"] > 0 else math.inf)
+        if self.finished and p["checkpoint_file"]:  # the run is over: a later start with this file begins a new one
+            os.remove(p["checkpoint_file"])
+        self._publish_summary(run_t0)
+
+    def _run_loop(self) -> None:
+        """Advance the simulation to ``duration_s``: clock, windows, floor view, sync points."""
+        p = self._p
         end_s = p["duration_s"] if p["duration_s"] > 0 else math.inf
         clock_period, sync_period = p["clock_period_s"], p["sync_period_s"]
         view_period = p["floor_view_period_s"]
@@ -501,6 +544,7 @@ class SimNode(Node):
         self._clock_pub.publish(Clock(clock=to_msg(self.sim.now)))
         next_spin_wall = 0.0
         while self.context.ok() and self.sim.now < end_s:
+            self._check_stop()
             target = min(next_clock, end_s)
             if syncs:
                 target = min(target, next_sync)
@@ -522,25 +566,32 @@ class SimNode(Node):
             if time.monotonic() >= next_spin_wall:  # serve parameter sets between ticks, 50 times a second
                 self._executor.spin_once(timeout_sec=0.0)
                 next_spin_wall = time.monotonic() + 0.02
-        if self.sim.now < end_s:
-            return  # stopped by a signal; _spin says so
-        self.finished = True
-        if p["checkpoint_file"]:  # the run is over: a later start with this file begins a new one
-            os.remove(p["checkpoint_file"])
+
+    def _publish_summary(self, run_t0: float) -> None:
+        """The summary on /sim_summary (``incomplete`` says why when the run
+        stopped early), then a bounded wait for its readers (below)."""
+        p, why = self._p, self.incomplete()
         summary = {**self.sim.summary(), "run_id": self._run.run_id, "planner_timeouts": self.planner_timeouts,
                    "run_wall_s": time.monotonic() - run_t0,
+                   **({"incomplete": why} if why else {}),
                    **({"other_runs_ignored": dict(self._run.refused)} if self._run.refused else {})}
         self._summary_pub.publish(String(data=json.dumps(summary, default=str)))
         done = summary.get("completed")
-        self.get_logger().info(f"run finished at t={self.sim.now:g} s: {done} retrievals")
+        if why:
+            self.get_logger().warning(f"{why}; the summary of its {done} retrievals is on /sim_summary")
+        else:
+            self.get_logger().info(f"run finished at t={self.sim.now:g} s: {done} retrievals")
         # The summary and the windows' history die with this process: first wait (bounded)
         # for as many readers of the summary as the run had and for hold to clear (a recorder
         # respawned just now may not have subscribed yet), then until every reader of the
         # summary has acknowledged it (at most END_ACK_S). The last windows were sent before
         # it to the same readers; their own acknowledgements come with DDS's periodic
         # heartbeat (measured: 0.3 to over 1 s, against under 2 ms for the summary's).
-        self._spin_until(lambda: self._summary_pub.get_subscription_count() >= self._summary_readers
-                         and not self._p["hold"], p["startup_timeout_s"])
+        try:
+            self._spin_until(lambda: self._summary_pub.get_subscription_count() >= self._summary_readers
+                             and not self._p["hold"], p["startup_timeout_s"])
+        except Stopped:  # a stop signal (during the run or this wait) ends the wait
+            pass
         if not self._summary_pub.wait_for_all_acked(Duration(seconds=END_ACK_S)):
             self.get_logger().warning(f"a reader of /sim_summary did not acknowledge it within {END_ACK_S:g} s "
                                       "(a reader that died, still matched until its lease ends?)")
@@ -551,19 +602,21 @@ def _spin(node: SimNode) -> None:
     try:
         node.run()
     except (RunError, PlannerUnavailable, WriteError) as err:
-        if node.context.ok():  # else a signal stopped the run while it waited: incomplete, below
+        if node.context.ok() and not node.stop_signal:  # else a signal stopped the run while it waited
             node.get_logger().error(str(err))
             raise SystemExit(3) from err
+    except Stopped:  # before the run started: nothing ran
+        pass
     except (KeyboardInterrupt, ExternalShutdownException, RuntimeError):
         if node.context.ok():
             raise
-    if (why := node.incomplete()) is not None:
-        print(f"fc_sim_node: error: {why}", file=sys.stderr, flush=True)  # the context (and /rosout) is gone
+    if (why := node.incomplete()) is not None and node._p["require_full_run"]:
+        print(f"fc_sim_node: error: {why}", file=sys.stderr, flush=True)
         raise SystemExit(3)
 
 
 def main(args=None) -> int:
-    return run_node("fc_sim_node", SimNode, spin=_spin, args=args)
+    return run_node("fc_sim_node", SimNode, spin=_spin, args=args, on_stop=lambda node, sig: node.request_stop(sig))
 
 
 if __name__ == "__main__":

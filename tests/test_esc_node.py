@@ -214,3 +214,83 @@ def test_a_tuner_with_a_run_id_takes_only_its_runs_windows_and_stamps_its_states
     out = _drain(tuner)
     assert "ignoring /throughput of run 'run_b': this run is 'run_a'" in out
     assert out.count("ignoring /throughput of run 'run_b'") == 1, "one warning per foreign run"
+
+
+def _wait_output(proc, text, timeout_s=20.0) -> str:
+    """The tuner's output up to and including ``text``, waiting for it."""
+    out, deadline = "", time.monotonic() + timeout_s
+    while text not in out:
+        assert time.monotonic() < deadline, f"{text!r} not printed; got {out!r}"
+        out += _drain(proc)
+    return out
+
+
+def _operator_sets(floor, value):
+    """Someone other than the tuner sets gamma, as `ros2 param set` does (the owner publishes the event)."""
+    from rclpy.parameter import Parameter
+
+    assert floor.node.set_parameters([Parameter("gamma", value=value)])[0].successful
+
+
+def _started(floor, start_tuner, tmp_path, policy):
+    tuner = start_tuner(tmp_path / "esc.json", extra={"manual_override": policy})
+    floor.spin_until(lambda: floor.gamma() == 8.0 and floor.pub.get_subscription_count() >= 1)
+    for i in range(1, 4):
+        floor.step(60.0 * i, _plant(floor.gamma()))
+    return tuner
+
+
+def test_an_operators_set_holds_the_tuner_until_it_is_handed_back(floor, start_tuner, tmp_path, rclpy_context):
+    tuner = _started(floor, start_tuner, tmp_path, "hold")
+    _operator_sets(floor, 4.5)
+    assert "/stand_in gamma set to 4.5 by someone else: holding" in _wait_output(tuner, "holding")
+    for i in range(4, 7):
+        state = floor.step(60.0 * i, _plant(floor.gamma()))
+        assert not state.parameters[0].set_ok and "manual override" in state.parameters[0].reason
+        assert floor.gamma() == 4.5, "held: the operator's value stays"
+    from std_srvs.srv import Trigger
+
+    client = floor.node.create_client(Trigger, "/esc_tuner_node/resume")
+    assert client.wait_for_service(timeout_sec=10.0)
+    future = client.call_async(Trigger.Request())
+    floor.spin_until(future.done)
+    assert future.result().success, future.result().message
+    state = floor.step(420.0, _plant(floor.gamma()))
+    assert state.parameters[0].set_ok
+    assert floor.gamma() == pytest.approx(state.parameters[0].applied_raw) and floor.gamma() != 4.5
+
+
+def test_recenter_restarts_the_estimate_at_the_operators_value(floor, start_tuner, tmp_path):
+    tuner = _started(floor, start_tuner, tmp_path, "recenter")
+    before = floor.states[-1].parameters[0]
+    assert before.theta_hat == pytest.approx(0.4, abs=0.05)  # near theta_0 = 8 of [0, 20]
+    _operator_sets(floor, 4.5)
+    _wait_output(tuner, "theta_hat restarts there")
+    state = floor.step(240.0, _plant(floor.gamma()))
+    p = state.parameters[0]
+    assert p.set_ok and p.theta_hat == pytest.approx(4.5 / 20.0, abs=0.01)
+    assert floor.gamma() == pytest.approx(p.applied_raw) and abs(p.applied_raw - 4.5) <= 0.1 * 20.0 + 0.1
+
+
+def test_ignore_lets_the_next_update_overwrite_the_operator(floor, start_tuner, tmp_path):
+    tuner = _started(floor, start_tuner, tmp_path, "ignore")
+    theta = floor.states[-1].parameters[0].theta_hat
+    _operator_sets(floor, 4.5)
+    _wait_output(tuner, "manual_override ignore")
+    state = floor.step(240.0, _plant(floor.gamma()))
+    assert state.parameters[0].set_ok and floor.gamma() == pytest.approx(state.parameters[0].applied_raw)
+    assert abs(state.parameters[0].theta_hat - theta) < 0.05, "the estimate did not jump to the operator's value"
+    assert floor.gamma() != 4.5
+
+
+def test_the_tuners_own_sets_are_not_overrides(floor, start_tuner, tmp_path):
+    tuner = _started(floor, start_tuner, tmp_path, "hold")
+    assert all(s.parameters[0].set_ok for s in floor.states)
+    assert "someone else" not in _drain(tuner)
+
+
+def test_recenter_is_refused_for_a_tuner_without_a_centre(tmp_path):
+    proc = _tuner(tmp_path / "esc.json", {"method": "bandit", "manual_override": "recenter"})
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert "manual_override recenter needs a tuner with a centre (esc, spsa), not 'bandit'" in out

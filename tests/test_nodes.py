@@ -128,3 +128,65 @@ def test_sim_refuses_unknown_map():
                           capture_output=True, text=True, timeout=30)
     assert proc.returncode == 2
     assert proc.stderr.startswith("fc_sim_node:") and "Traceback" not in proc.stderr
+
+
+def _standalone_sim(*params):
+    cmd = [sys.executable, "-m", "fc_sim_node.node", "--ros-args", "-p", "robots:=60", "-p", "real_time_factor:=0.0",
+           "-p", "aging_s:=0.0"]
+    for p in params:
+        cmd += ["-p", p]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("require_full_run", [False, True])
+def test_a_standalone_simulator_stopped_by_ctrl_c_publishes_what_it_ran(planner, rclpy_context, require_full_run):
+    """Ctrl-C: a standalone node exits 0 with its summary published (as any ROS node);
+    only where a harness asked for the full run (fc-run) is the stop an error, exit 3."""
+    import json
+    import signal
+    import time
+
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import String
+
+    from fc_ros.qos import LATCHED_QOS
+    from fc_sim_node.node import PLAN_CLIENT_NODE
+
+    node = rclpy.create_node("sim_watcher", context=rclpy_context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    clock, summaries = [0], []
+    node.create_subscription(Clock, "/clock", lambda m: clock.__setitem__(0, m.clock.sec), 10)
+    node.create_subscription(String, "/sim_summary", lambda m: summaries.append(json.loads(m.data)), LATCHED_QOS)
+    sim = _standalone_sim(f"require_full_run:={str(require_full_run).lower()}")
+    try:
+        deadline = time.monotonic() + 60
+        while clock[0] < 1800:  # under way: half an hour of sim time
+            assert time.monotonic() < deadline and sim.poll() is None, "the simulator did not get under way"
+            executor.spin_once(timeout_sec=0.05)
+        # `ros2 node list` leaves out hidden nodes (a leading underscore): the simulator is one node.
+        names = node.get_node_names
+        while not {"fc_sim_node", PLAN_CLIENT_NODE} <= set(names()):  # discovery may lag a little
+            assert time.monotonic() < deadline, f"the simulator's nodes not discovered: {names()}"
+            executor.spin_once(timeout_sec=0.05)
+        assert {n for n in names() if not n.startswith("_")} == {"fc_sim_node", "planner_node", "sim_watcher"}
+        sim.send_signal(signal.SIGINT)
+        out, _ = sim.communicate(timeout=60)
+        deadline = time.monotonic() + 10
+        while not summaries and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        if sim.poll() is None:
+            sim.kill()
+            sim.wait()
+        executor.shutdown()
+        node.destroy_node()
+    assert "Traceback" not in out
+    assert sim.returncode == (3 if require_full_run else 0), out
+    assert summaries, "the summary of what ran was published"
+    stopped = summaries[-1]
+    assert stopped["incomplete"].startswith("stopped by SIGINT at t=")
+    assert "the run is incomplete" in stopped["incomplete"]
+    assert stopped["completed"] > 0 and stopped["sim_s"] >= 1800

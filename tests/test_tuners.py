@@ -199,3 +199,27 @@ def test_the_node_runs_spsa_and_refuses_an_unknown_method(rclpy_context, start_t
     assert bad.returncode == 2
     assert out.strip().splitlines() == [
         "esc_tuner_node: unknown method 'nosuch'; choose from esc, spsa, bo, bandit, fixed, oracle"]
+
+
+@pytest.mark.parametrize("method", ["esc", "spsa"])
+def test_recenter_moves_the_estimate_to_an_operators_value_and_round_trips(method):
+    tuner = _tuner(method)
+    rng = np.random.default_rng(3)
+    _drive(tuner, 20, rng)
+    states = tuner.recenter("a", 5.0)
+    assert states[0].theta_hat == pytest.approx(5.0 / 20.0)
+    assert tuner.recenter("b", 99.0)[1].theta_hat == 1.0, "projected onto the range"
+    again = tuner_from_dict(json.loads(json.dumps(tuner.to_dict())), method, ["a", "b"])
+    assert [s.theta_hat for s in again.states()] == [s.theta_hat for s in tuner.states()]
+    with pytest.raises(ValueError, match="'c' is not tuned"):
+        tuner.recenter("c", 1.0)
+    with pytest.raises(ValueError, match="not finite|finite"):
+        tuner.recenter("a", math.nan)
+
+
+@pytest.mark.parametrize("method", ["bo", "bandit", "fixed", "oracle"])
+def test_recenter_is_refused_by_a_tuner_without_a_centre(method):
+    tuner = _tuner(method)
+    assert not tuner.recenters
+    with pytest.raises(ValueError, match="no estimate to recenter"):
+        tuner.recenter("a", 5.0)
