@@ -53,8 +53,8 @@ def _timed(fn, slot: list):
 def _time_by_kind(sim: Simulation) -> dict[str, list]:
     """Wrap ``sim``'s event handlers, dispatcher and planner with timers; returns their slots."""
     slots: dict[str, list] = {k.name.lower(): [0, 0.0] for k in EventKind}
-    sim._handlers = tuple(None if h is None else _timed(h, slots[k.name.lower()])
-                          for k, h in zip(EventKind, sim._handlers))
+    for kind in EventKind:
+        sim.events.wrap(kind, lambda handler, kind=kind: _timed(handler, slots[kind.name.lower()]))
     slots["dispatch"], slots["planner"] = [0, 0.0], [0, 0.0]
     sim.digouts.dispatch = _timed(sim.digouts.dispatch, slots["dispatch"])  # type: ignore[method-assign]
     sim.digouts.planner = _timed(sim.digouts.planner, slots["planner"])

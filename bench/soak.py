@@ -7,7 +7,7 @@ Each run is the in-process ESC loop (both parameters adapted, rho0 3,
 gamma0 0.4 of the map's range) with a seed and a station logout (fraction in
 [0, 0.5], at a time drawn in 150-250 min) drawn from ``--seed``, so a soak is
 reproducible. After every ESC update the simulator's invariants are checked
-(``Simulation.check_invariants``: pods, lanes, queue spaces, requests,
+(``fc_sim_node.invariants.check``: pods, lanes, queue spaces, requests,
 crews). A run fails on a broken invariant, an exception, or a stall: the
 longest stretch of windows with no retrieval (``max_stall_s``) longer than
 ``--stall-s`` (30 sim min) with stations online. Exit status 1 when any
@@ -25,6 +25,7 @@ import traceback
 from concurrent.futures import ProcessPoolExecutor
 
 from fc_harness.inprocess import RunSpec, run
+from fc_sim_node import invariants
 from fc_sim_node.config import rq4_events
 
 
@@ -57,7 +58,7 @@ def soak_one(args: tuple[RunSpec, float, float]) -> dict:
     checks = [0]
 
     def check(sim) -> None:
-        sim.check_invariants()
+        invariants.check(sim)
         checks[0] += 1
 
     try:

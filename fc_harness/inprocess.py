@@ -220,7 +220,7 @@ def window_row(r: WindowReport) -> dict:
 def run(spec: RunSpec, progress: Callable[[float, float], None] | None = None,
         on_update: Callable[[Simulation], None] | None = None) -> dict:
     """Run ``spec`` to its end and return its summary (summary.json's shape, no bag).
-    ``progress(t, end)`` and ``on_update(sim)`` (e.g. ``Simulation.check_invariants``)
+    ``progress(t, end)`` and ``on_update(sim)`` (e.g. ``fc_sim_node.invariants.check``)
     are called after each update."""
     floor = load_floor(spec.map)
     spec = spec.resolved(floor)

@@ -33,7 +33,8 @@ if TYPE_CHECKING:
     from fc_sim_node.kinematics import Kinematics
     from fc_sim_node.lanes import Lanes
     from fc_sim_node.metrics import Metrics
-    from fc_sim_node.stations import Request, Stations
+    from fc_sim_node.request import Request
+    from fc_sim_node.stations import Stations
     from fc_sim_node.storage import Storage
 
 Planner = Callable[[DigoutRequest], Plan]

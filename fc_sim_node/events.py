@@ -1,9 +1,10 @@
-"""The event loop's queue: what happens next, in time order.
+"""The event loop: what happens next, in time order, and who handles it.
 
 Entries are ``(time, sequence, kind, a, b)``: ties in time run in the order
 they were scheduled (the sequence), so a run is deterministic. ``a`` and
 ``b`` are the handler's two arguments (robot, segment, station, ...), as
-each kind documents.
+each kind documents. Each kind has one handler, registered with
+:meth:`EventQueue.on`; :meth:`EventQueue.run_until` calls them in order.
 """
 
 from __future__ import annotations
@@ -11,7 +12,8 @@ from __future__ import annotations
 import enum
 import heapq
 import math
-from typing import Any
+from collections.abc import Callable
+from typing import Any, Protocol
 
 
 class EventKind(enum.IntEnum):
@@ -31,17 +33,71 @@ class EventKind(enum.IntEnum):
 
 
 Event = tuple[float, int, EventKind, Any, Any]
+Handler = Callable[[Any, Any], None]
+Trace = Callable[[float, EventKind, Any, Any], None]
+
+
+class Settling(Protocol):
+    """Work that events leave pending and that is done before the next event
+    (the dispatcher: requests waiting for a plan or a crew)."""
+
+    dirty: bool
+
+    def dispatch(self) -> None: ...
 
 
 class EventQueue:
-    """A heap of events keyed ``(time, sequence)``, and the current time ``now`` (s)."""
+    """A heap of events keyed ``(time, sequence)``, the current time ``now``
+    (s) and the handler of each kind."""
 
-    __slots__ = ("now", "heap", "_seq")
+    __slots__ = ("now", "heap", "_seq", "_handlers")
 
     def __init__(self) -> None:
         self.now = 0.0
         self.heap: list[Event] = []
         self._seq = 0
+        self._handlers: list[Handler | None] = [None] * len(EventKind)
+
+    def on(self, kind: EventKind, handler: Handler) -> None:
+        """Handle events of ``kind`` with ``handler(a, b)``; ValueError when the kind has one already."""
+        if self._handlers[kind] is not None:
+            raise ValueError(f"{kind.name} has a handler already")
+        self._handlers[kind] = handler
+
+    def wrap(self, kind: EventKind, wrapper: Callable[[Handler], Handler]) -> None:
+        """Handle ``kind`` with ``wrapper(its handler)`` from now on (a spy in a
+        test, a timer in a bench); KeyError when the kind has none."""
+        handler = self._handlers[kind]
+        if handler is None:
+            raise KeyError(f"{kind.name} has no handler")
+        self._handlers[kind] = wrapper(handler)
+
+    def unhandled(self) -> list[EventKind]:
+        """The kinds no handler is registered for."""
+        return [k for k in EventKind if self._handlers[k] is None]
+
+    def run_until(self, t_s: float, settle: Settling, trace: Trace | None = None) -> int:
+        """Process every event with time <= ``t_s`` in order: ``now`` becomes
+        its time, ``trace`` (when given) sees it, its kind's handler runs, and
+        then ``settle`` dispatches if an event left it dirty. ``now`` ends at
+        ``t_s`` (or the last event's time, if later). Returns how many events
+        ran. Settles first if work is pending before any event."""
+        heap, handlers, heappop = self.heap, self._handlers, heapq.heappop
+        n = 0
+        if settle.dirty:
+            settle.dispatch()
+        while heap and heap[0][0] <= t_s:
+            t, _, kind, a, b = heappop(heap)
+            self.now = t
+            n += 1
+            if trace is not None:
+                trace(t, kind, a, b)
+            handlers[kind](a, b)  # type: ignore[misc]
+            if settle.dirty:
+                settle.dispatch()
+        if t_s > self.now:
+            self.now = t_s
+        return n
 
     def push(self, t: float, kind: EventKind, a: Any = 0, b: Any = 0) -> None:
         """Schedule ``kind(a, b)`` at time ``t`` (s); ``t`` may equal ``now``."""

@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from fc_sim_node.floor import BlockExit, Floor
+    from fc_sim_node.request import Request
     from fc_sim_node.resource import Resource
-    from fc_sim_node.stations import Request
 
 NO_POD = -1
 

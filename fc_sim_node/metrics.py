@@ -28,7 +28,8 @@ if TYPE_CHECKING:
     from fc_sim_node.events import EventQueue
     from fc_sim_node.fleet import Fleet
     from fc_sim_node.floor import Floor
-    from fc_sim_node.stations import Request, Stations
+    from fc_sim_node.request import Request
+    from fc_sim_node.stations import Stations
 
 
 @dataclass
@@ -136,6 +137,7 @@ class Metrics:
         self._crossing_last = 0.0
         self.window_start = 0.0
         self.window = _Tally(len(floor.stations))
+        self.closed: list[WindowReport] = []  # windows closed since the caller last took them
 
     def connect(self, stations: Stations) -> None:
         self._stations = stations
@@ -216,6 +218,15 @@ class Metrics:
         self.sum_slide += req.n_slide
 
     # ------------------------------------------------------------ reports
+
+    def on_window(self, _a: object, _b: object) -> None:
+        """The WINDOW event: close the open window (:meth:`take_closed` hands it out)."""
+        self.closed.append(self.close_window())
+
+    def take_closed(self) -> list[WindowReport]:
+        """The windows closed since the last call, oldest first."""
+        closed, self.closed = self.closed, []
+        return closed
 
     def close_window(self) -> WindowReport:
         """Close the open window now, open the next, and schedule its end."""

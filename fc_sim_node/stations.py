@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 from fc_sim_node.events import EventKind
 from fc_sim_node.fleet import AWAITING_CELL, RobotState, StationGoal
+from fc_sim_node.request import Request
 from fc_sim_node.resource import QueueSpace
 
 if TYPE_CHECKING:
@@ -29,25 +30,6 @@ if TYPE_CHECKING:
     from fc_sim_node.storage import Storage
 
 _AT_STATION, _PICK_DONE = EventKind.AT_STATION, EventKind.PICK_DONE
-
-
-class Request:
-    """One retrieval: station ``station`` wants ``pod`` presented; ``block`` is
-    where the pod was last stored (updated when a dug pod is stored again).
-
-    ``t_presented`` is None until the pick starts; ``fails`` counts planner
-    failures; ``n_dig`` and ``n_slide`` are its plan's counts.
-    """
-
-    __slots__ = ("id", "station", "pod", "block", "t_issued", "t_presented", "fails", "n_dig", "n_slide")
-
-    def __init__(self, rid: int, station: int, pod: int, block: int, t_issued: float):
-        self.id, self.station, self.pod, self.block, self.t_issued = rid, station, pod, block, t_issued
-        self.t_presented: float | None = None
-        self.fails = self.n_dig = self.n_slide = 0
-
-    def __repr__(self) -> str:
-        return f"Request({self.id}, station={self.station}, pod={self.pod}, block={self.block})"
 
 
 class Stations:

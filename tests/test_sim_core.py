@@ -11,6 +11,7 @@ from test_floor import GOOD
 from test_sim_planner import failing_planner, greedy_plan
 
 from fc_digout.plan import CostWeights, Plan, PlanStatus
+from fc_sim_node import invariants
 from fc_sim_node.events import EventKind
 from fc_sim_node.floor import FloorError, build_floor, load_floor
 from fc_sim_node.simulation import STATE_NAMES, SimConfig, Simulation, rq4_events
@@ -34,7 +35,7 @@ def run_checked(sim, t_end):
     """Advance event time by event time, checking invariants after each."""
     while sim.next_event_time() <= t_end:
         sim.run_until(sim.next_event_time())
-        sim.check_invariants()
+        invariants.check(sim)
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
@@ -225,7 +226,7 @@ def test_map2_full_shift_with_astar_runs_to_the_end():
     sim = Simulation(load_floor("MAP2"), SimConfig(robots=1600, seed=1, rho=3, events=rq4_events(0.5)), astar)
     reports = sim.run_until(8 * 3600.0)
     assert len(reports) == 480 and all(r.completed > 0 for r in reports[10:])
-    sim.check_invariants()
+    invariants.check(sim)
     s = sim.summary()
     lam = s["completed"] / s["sim_s"]
     assert s["mean_requests_outstanding"] == pytest.approx(lam * s["mean_retrieval_time_s"], rel=0.05)

@@ -6,6 +6,7 @@ from test_sim_core import SMALL, planner, run_checked
 from test_sim_golden import DENSE
 
 from fc_digout.plan import ActionType
+from fc_sim_node import invariants
 from fc_sim_node.digout import Move, step_times
 from fc_sim_node.fleet import RobotState
 from fc_sim_node.floor import build_floor
@@ -26,7 +27,7 @@ def watch_unladen_in_lanes(sim, t_end):
     fleet = sim.fleet
     while sim.next_event_time() <= t_end:
         sim.run_until(sim.next_event_time())
-        sim.check_invariants()
+        invariants.check(sim)
         seen += any(fleet.state[r] == RobotState.FETCH and type(fleet.hold[r]) is LaneSegment
                     for r in range(fleet.n))
     return seen
@@ -49,7 +50,7 @@ def test_shuffled_putaways_take_a_helper_robot_only_with_the_option(helpers):
     helped_at_some_time = False
     while sim.next_event_time() <= 3000.0:
         sim.run_until(sim.next_event_time())
-        sim.check_invariants()
+        invariants.check(sim)
         helped_at_some_time |= any(type(g).__name__ == "StoreGoal" and g.helper >= 0 for g in sim.fleet.goal)
     s = sim.summary()
     assert s["shuffled_putaways"] > 10

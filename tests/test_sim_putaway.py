@@ -9,11 +9,12 @@ from test_floor import GOOD
 from test_sim_planner import greedy_plan
 
 from fc_digout.plan import FREE, CostWeights
+from fc_sim_node import checkpoint, invariants
 from fc_sim_node.events import EventKind
 from fc_sim_node.fleet import StoreGoal
 from fc_sim_node.floor import build_floor
+from fc_sim_node.request import Request
 from fc_sim_node.simulation import SimConfig, Simulation
-from fc_sim_node.stations import Request
 from fc_sim_node.storage import PUTAWAY_POLICIES, walk_s
 
 # 5 x 5 blocks, so that cells lie in three rings (edge, ring 1, centre).
@@ -120,7 +121,7 @@ def test_invariants_hold_at_every_event_and_deferred_plans_start(policy, conflic
     sim.digouts._start_plan = watched
     while sim.next_event_time() <= 3000.0:
         sim.run_until(sim.next_event_time())
-        sim.check_invariants()
+        invariants.check(sim)
     assert sim.summary()["completed"] > 0
     if conflicts == "cells":   # every deferred request got its plan later, or still waits for a pod on its way
         waiting = {i for ids in sim.storage.awaiting_inbound for i in ids} | {q.id for q in sim.stations.pending}
@@ -134,15 +135,15 @@ def test_pods_go_deep_only_with_a_deep_policy():
     for policy in ("edge", "deepest"):
         sim = make_sim(robots=30, rho=3.0, putaway=policy)
         seen = []
-        store = sim.storage.on_stored
 
-        def spy(r, unused, store=store, sim=sim, seen=seen):
-            goal = sim.fleet.goal[r]
-            if not goal.shift:
-                seen.append(sim.floor.depth[goal.cell])
-            store(r, unused)
-        sim.storage.on_stored = spy
-        sim._handlers = tuple(spy if h == store else h for h in sim._handlers)
+        def spying(store, sim=sim, seen=seen):
+            def spy(r, unused):
+                goal = sim.fleet.goal[r]
+                if not goal.shift:
+                    seen.append(sim.floor.depth[goal.cell])
+                store(r, unused)
+            return spy
+        sim.events.wrap(EventKind.STORED, spying)
         sim.run_until(3600.0)
         depths[policy] = seen
     assert depths["edge"] and set(depths["edge"]) == {0}
@@ -240,7 +241,7 @@ def test_an_aged_run_goes_on_as_the_longer_run_would_with_its_clock_shifted(agin
     assert aged.now == 0.0 and aged.metrics.completed == 0 and aged.stations.served == [0, 0, 0]
     assert aged.storage.occ == whole.storage.occ and aged.fleet.state == whole.fleet.state
     assert 0 < aged.fleet.idle_count < 30 and aged.stations.pending     # at work, not a fresh start
-    aged.check_invariants()
+    invariants.check(aged)
     whole.run_until(aging_s + 1800.0)
     windows = aged.run_until(1800.0)
     # the same events in the same order, each at its time less aging_s, for the first two minutes (by then
@@ -262,7 +263,7 @@ def test_an_aged_run_goes_on_as_the_longer_run_would_with_its_clock_shifted(agin
     assert all(0.0 <= w.mean_retrieval_time_s < 1800.0 for w in windows if w.completed)
     assert sum(aged.fleet.state_shares(aged.now)) == pytest.approx(1.0)
     assert all(0.0 <= st.utilisation <= 1.0 for st in aged.station_states())
-    aged.check_invariants()
+    invariants.check(aged)
 
 
 def test_a_config_names_its_first_difference():
@@ -275,5 +276,5 @@ def test_a_config_names_its_first_difference():
 
 def test_an_aged_start_is_deterministic_and_differs_from_a_fresh_one():
     aged = make_sim(robots=30, rho=3.0, aging_s=900.0)
-    assert make_sim(robots=30, rho=3.0, aging_s=900.0).checkpoint() == aged.checkpoint()
+    assert checkpoint.dumps(make_sim(robots=30, rho=3.0, aging_s=900.0)) == checkpoint.dumps(aged)
     assert make_sim(robots=30, rho=3.0, aging_s=0.0).storage.occ != aged.storage.occ
