@@ -228,7 +228,7 @@ class RosPlanner:
 
     def plan(self, request: DigoutRequest):
         """Call the service once; the Plan and the round-trip wall time (ms)."""
-        from planner_node.messages import plan_from_response, request_to_msg
+        from fc_digout.messages import plan_from_response, request_to_msg
 
         msg = request_to_msg(request)
         started = time.perf_counter()

@@ -70,7 +70,7 @@ from esc_tuner_node.tuned import BUILTIN, Builtin, omega_for
 from esc_tuner_node.tuners import METHODS, Tuner, make_tuner, tuner_from_dict
 from fc_bag.fsio import WriteError, write_atomic
 from fc_ros.launch import StartupError, run_node
-from fc_ros.params import ParamSpec, check_overrides, declare, values
+from fc_ros.params import ParamSpec, check_overrides, declare, start_overrides, values
 from fc_ros.qos import ESC_STATE_QOS, THROUGHPUT_QOS
 from fc_ros.run_id import RunFilter
 from fc_ros.time import to_msg, to_s
@@ -245,8 +245,9 @@ class EscTunerNode(Node):
             adaptive_dither=p["adaptive_dither"],
             dither_min_fraction=p["dither_min_fraction"], dither_gradient_ref=p["dither_gradient_ref"],
             dither_tau_s=p["dither_tau_s"])
+        given = start_overrides(self)
         oracle = {name: per_param[f"{name}.oracle"] for name in p["tuned"]
-                  if f"{name}.oracle" in self._parameter_overrides}  # given at start-up (no default is valid)
+                  if f"{name}.oracle" in given}  # given at start-up (no default is valid)
         return make_tuner(p["method"], params, settings, p["seed"], oracle)
 
     def _save(self) -> None:

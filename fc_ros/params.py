@@ -128,20 +128,29 @@ def values(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
     return {s.name: node.get_parameter(s.name).value for s in specs}
 
 
-def check_overrides(node: Node) -> None:
-    """Refuse start-up overrides (``-p name:=value``, params files) of parameters
-    ``node`` has not declared; call it once every parameter is declared.
+def start_overrides(node: Node) -> set[str]:
+    """Names given a value at start-up (``-p name:=value``, params files), as
+    rcl parsed them from the node's arguments (through ``Node.handle``, as
+    rclpy itself reads them when the node is made; rclpy keeps them in a
+    private attribute only). A node made with ``parameter_overrides=`` has
+    those too, which this does not see."""
+    from rclpy.parameter import Parameter
 
-    rclpy keeps the overrides only in ``Node._parameter_overrides`` (where
-    ``declare_parameter`` looks them up) and otherwise ignores one no
-    declaration reads. The public way to see them,
-    ``automatically_declare_parameters_from_overrides=True``, would declare
-    each without its descriptor before :func:`declare` could. Raises
-    ValueError naming each unknown name with the declared names closest to it
-    (all declared names when none is close).
+    with node.handle:
+        return set(node.handle.get_parameters(Parameter))
+
+
+def check_overrides(node: Node) -> None:
+    """Refuse start-up overrides (:func:`start_overrides`) of parameters
+    ``node`` has not declared; call it once every parameter is declared
+    (rclpy ignores an override no declaration reads; the public way to see
+    them, ``automatically_declare_parameters_from_overrides=True``, would
+    declare each without its descriptor before :func:`declare` could).
+    Raises ValueError naming each unknown name with the declared names
+    closest to it (all declared names when none is close).
     """
     declared = node.list_parameters([], 0).names
-    unknown = sorted(name for name in node._parameter_overrides if not node.has_parameter(name))
+    unknown = sorted(name for name in start_overrides(node) if not node.has_parameter(name))
     if not unknown:
         return
     close = {name: difflib.get_close_matches(name, declared, n=3) for name in unknown}

@@ -60,6 +60,7 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from fc_bag.fsio import WriteError
+from fc_digout.client import PlannerClient
 from fc_digout.plan import DigoutRequest, Plan, PlannerUnavailable
 from fc_ros.launch import StartupError, run_node
 from fc_ros.params import ParamSpec, declare, values
@@ -72,8 +73,6 @@ from fc_sim_node.floor import FloorError, load_floor
 from fc_sim_node.floor_view import floor_markers
 from fc_sim_node.simulation import ScenarioEvent, SimConfig, Simulation, WindowReport
 from msgs_schema.msg import EscState, StationState, StationStatus, Throughput
-from msgs_schema.srv import PlanDigout
-from planner_node.messages import plan_from_response, request_to_msg
 
 PARAMS = (
     ParamSpec("map", "MAP1", "Map name (MAP1, MAP2, MAP1_N1) or path to a map YAML", read_only=True),
@@ -141,8 +140,6 @@ def aged_floor_settings(p: dict) -> dict:
     return {k: p[k] for k in AGED_FLOOR_KEYS}
 
 
-PLAN_CLIENT_NODE = "_fc_sim_node_planner_client"
-"""The simulator's hidden helper node that asks the planner for plans."""
 CLOCK_HOLD_S = 0.5
 """Wall seconds between /clock messages while sim time holds at a sync point."""
 END_ACK_S = 1.0
@@ -207,21 +204,15 @@ class SimNode(Node):
         self._summary_readers = 0  # most /sim_summary subscribers seen at a sync point
         self._run = RunFilter(p["run_id"], self._warn_foreign)
         self._last_esc: EscState | None = None
-        self.planner_timeouts = 0
         self.stop_signal = ""  # the signal that stopped the run ('' = none)
         self.finished = False  # run() reached duration_s
 
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self)
-        # Plans are awaited on a node of their own: its wait set holds one client, not
-        # this node's services and topics, which makes each round trip cheaper, and no
-        # other callback runs in the middle of an event. It is hidden (the leading
-        # underscore): `ros2 node list` shows the simulator as one node, `--all` both.
-        self._plan_node = rclpy.create_node(PLAN_CLIENT_NODE, context=self.context,
-                                            start_parameter_services=False, enable_rosout=False)
-        self._plan_executor = SingleThreadedExecutor(context=self.context)
-        self._plan_executor.add_node(self._plan_node)
-        self._planner = self._plan_node.create_client(PlanDigout, p["planner_service"])
+        self._planner = PlannerClient(
+            self.context, p["planner_service"], p["planner_timeout_s"], p["planner_outage_s"],
+            warn=self.get_logger().warning, diagnose=lambda level, why: self._diagnose("planner", level, why),
+            now_s=self._sim_now, check_stop=self._check_stop)
         self._clock_pub = self.create_publisher(Clock, "/clock", 10)
         self._throughput_pub = self.create_publisher(Throughput, "/throughput", THROUGHPUT_QOS)
         self._status_pub = self.create_publisher(StationStatus, "/station_status", 10)
@@ -244,7 +235,7 @@ class SimNode(Node):
         path = self._p["checkpoint_file"]
         try:
             sim, state = checkpoint.load(path, floor, self._plan, {k: self._p[k] for k in self._RUN_KEYS})
-            self._loop, self.planner_timeouts = dict(state["loop"]), int(state["planner_timeouts"])
+            self._loop, self._planner.timeouts = dict(state["loop"]), int(state["planner_timeouts"])
         except (OSError, checkpoint.CheckpointError, KeyError, TypeError, ValueError) as err:
             raise StartupError(f"cannot resume from {path}: {err}") from err
         # The parameter follows the simulation (rho as the tuner last set it; no callback is registered yet).
@@ -255,11 +246,10 @@ class SimNode(Node):
 
     def _save_checkpoint(self, loop: dict) -> None:
         checkpoint.save(self._p["checkpoint_file"], self.sim, {k: self._p[k] for k in self._RUN_KEYS},
-                        {"loop": loop, "planner_timeouts": self.planner_timeouts})
+                        {"loop": loop, "planner_timeouts": self._planner.timeouts})
 
     def destroy_node(self) -> None:
-        self._plan_executor.shutdown()
-        self._plan_node.destroy_node()
+        self._planner.destroy()
         super().destroy_node()
 
     # --- parameters and inputs -------------------------------------------------
@@ -270,6 +260,7 @@ class SimNode(Node):
             elif param.name == "real_time_factor":
                 self._pace_anchor = None  # re-anchor pacing at the new rate
         self._p = values(self, PARAMS)
+        self._planner.timeout_s, self._planner.outage_s = self._p["planner_timeout_s"], self._p["planner_outage_s"]
 
     def _warn_foreign(self, other: str) -> None:
         why = (f"ignoring /esc/state of run {other!r}: this run is {self._run.run_id!r} "
@@ -300,52 +291,8 @@ class SimNode(Node):
 
     # --- planner over ROS ----------------------------------------------------
     def _plan(self, request: DigoutRequest) -> Plan:
-        """One plan from the service. The request is sent again every
-        ``planner_timeout_s``, and at once when the service comes back after
-        it was gone (a respawned planner never saw it); PlannerUnavailable
-        after ``planner_outage_s`` without an answer."""
-        service, per_try, outage = self._p["planner_service"], self._p["planner_timeout_s"], self._p["planner_outage_s"]
-        msg = request_to_msg(request)
-        t0 = sent = time.monotonic()
-        future, gone = self._planner.call_async(msg), False
-        while not future.done():
-            self._check_stop()
-            try:
-                self._plan_executor.spin_once(timeout_sec=0.01)
-            except ExternalShutdownException:  # a signal: not a failed plan, the run stops (_spin)
-                raise PlannerUnavailable("shutting down") from None
-            now, ready = time.monotonic(), self._planner.service_is_ready()
-            back, gone = gone and ready, not ready
-            if not back and now - sent < per_try and now - t0 < outage or future.done():
-                continue
-            self._planner.remove_pending_request(future)
-            who = self._server_of(service)
-            if not back:
-                self.planner_timeouts += 1
-                if now - t0 >= outage:
-                    self._diagnose("planner", DiagnosticStatus.ERROR, f"{who} did not answer for {now - t0:.0f} s")
-                    raise PlannerUnavailable(f"planner {who} did not answer for {now - t0:.0f} s "
-                                             f"(planner_outage_s {outage:g}); stopping the run")
-                self.get_logger().warning(f"planner {who} did not answer within {per_try:g} s "
-                                          f"({now - t0:.0f} s in all, t={self._sim_now():g} s); asking again")
-                self._diagnose("planner", DiagnosticStatus.WARN, f"{who} did not answer for {now - t0:.0f} s")
-            else:
-                self.get_logger().warning(f"planner {who} is back; asking it again (t={self._sim_now():g} s)")
-            future, sent = self._planner.call_async(msg), now
-        if time.monotonic() - t0 > per_try:
-            self._diagnose("planner", DiagnosticStatus.OK, f"{service} answers again")
-        return plan_from_response(future.result())
-
-    def _server_of(self, service: str) -> str:
-        """``<node> (<service>)``: the node that serves ``service``, as the graph lists it."""
-        for name, ns in self.get_node_names_and_namespaces():
-            try:
-                served = self.get_service_names_and_types_by_node(name, ns)
-            except Exception:  # noqa: BLE001 - the node left the graph meanwhile
-                continue
-            if any(s == service for s, _ in served):
-                return f"{ns.rstrip('/')}/{name} ({service})"
-        return f"{service} (no node serves it now)"
+        """One plan from the service (:class:`fc_digout.client.PlannerClient`)."""
+        return self._planner.plan(request)
 
     def _publisher_of(self, topic: str) -> str:
         """``<nodes> (<topic>)``: the nodes that publish ``topic``, as the graph lists them."""
@@ -374,7 +321,7 @@ class SimNode(Node):
             return sim
         if config.aging_s > 0:
             self.get_logger().info(f"aging the floor for {config.aging_s:g} sim s (planner {p['planner_service']})")
-            if not self._planner.wait_for_service(timeout_sec=p["startup_timeout_s"]):
+            if not self._planner.wait_for_service(p["startup_timeout_s"]):
                 raise StartupError(f"aging the floor needs the planner, and {p['planner_service']} did not come "
                                    f"within {p['startup_timeout_s']:g} s (aging_s:=0 starts without it)")
         try:
@@ -393,7 +340,7 @@ class SimNode(Node):
         msg.status = [DiagnosticStatus(level=level, name=f"fc_sim_node: {what}", message=message,
                                        hardware_id=self.get_fully_qualified_name(),
                                        values=[KeyValue(key="sim_time_s", value=f"{self._sim_now():g}"),
-                                               KeyValue(key="planner_timeouts", value=str(self.planner_timeouts))])]
+                                               KeyValue(key="planner_timeouts", value=str(self._planner.timeouts))])]
         self._diag_pub.publish(msg)
 
     def _spin_until(self, condition, timeout_s: float, executor=None) -> bool:
@@ -468,7 +415,7 @@ class SimNode(Node):
     def _wait_for_start(self) -> None:
         wait = self._p["startup_timeout_s"]
         # Waits serve this node's callbacks: the tuner sets rho while the planner is still starting.
-        if not self._spin_until(self._planner.service_is_ready, wait):
+        if not self._spin_until(self._planner.ready, wait):
             raise RunError(f"planner service {self._p['planner_service']} not available within {wait:g} s")
         need = self._p["wait_for_subscribers"]
         if not self._spin_until(lambda: self._throughput_pub.get_subscription_count() >= need, wait):
@@ -571,7 +518,7 @@ class SimNode(Node):
         """The summary on /sim_summary (``incomplete`` says why when the run
         stopped early), then a bounded wait for its readers (below)."""
         p, why = self._p, self.incomplete()
-        summary = {**self.sim.summary(), "run_id": self._run.run_id, "planner_timeouts": self.planner_timeouts,
+        summary = {**self.sim.summary(), "run_id": self._run.run_id, "planner_timeouts": self._planner.timeouts,
                    "run_wall_s": time.monotonic() - run_t0,
                    **({"incomplete": why} if why else {}),
                    **({"other_runs_ignored": dict(self._run.refused)} if self._run.refused else {})}

@@ -13,11 +13,11 @@ import sys
 
 from rclpy.node import Node
 
+from fc_digout.messages import plan_to_response, request_from_msg
 from fc_digout.plan import CostWeights
 from fc_ros.launch import run_node
 from fc_ros.params import ParamSpec, declare, values
 from msgs_schema.srv import PlanDigout
-from planner_node.messages import plan_to_response, request_from_msg
 from planner_node.search import MAX_EXPANSIONS, MAX_LIFTED, TIME_BUDGET_S, plan_with_bound
 
 PARAMS = (

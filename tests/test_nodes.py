@@ -151,8 +151,8 @@ def test_a_standalone_simulator_stopped_by_ctrl_c_publishes_what_it_ran(planner,
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import String
 
+    from fc_digout.client import CLIENT_NODE
     from fc_ros.qos import LATCHED_QOS
-    from fc_sim_node.node import PLAN_CLIENT_NODE
 
     node = rclpy.create_node("sim_watcher", context=rclpy_context)
     executor = rclpy.executors.SingleThreadedExecutor(context=rclpy_context)
@@ -168,7 +168,7 @@ def test_a_standalone_simulator_stopped_by_ctrl_c_publishes_what_it_ran(planner,
             executor.spin_once(timeout_sec=0.05)
         # `ros2 node list` leaves out hidden nodes (a leading underscore): the simulator is one node.
         names = node.get_node_names
-        while not {"fc_sim_node", PLAN_CLIENT_NODE} <= set(names()):  # discovery may lag a little
+        while not {"fc_sim_node", CLIENT_NODE} <= set(names()):  # discovery may lag a little
             assert time.monotonic() < deadline, f"the simulator's nodes not discovered: {names()}"
             executor.spin_once(timeout_sec=0.05)
         assert {n for n in names() if not n.startswith("_")} == {"fc_sim_node", "planner_node", "sim_watcher"}

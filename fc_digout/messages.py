@@ -1,6 +1,7 @@
 """Conversions between the planner core's types and ``msgs_schema/srv/PlanDigout``.
 
-Used by the planner node (server side) and the simulator node (client side).
+Used by the planner node (server side) and the simulator's planner client
+(client side, ``fc_digout.client``).
 No validation here: the core answers BAD_REQUEST for malformed requests.
 """
 
