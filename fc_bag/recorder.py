@@ -39,9 +39,14 @@ Status: every ``status_period_s`` (0.5 s) of wall time the recorder publishes
 a ``diagnostic_msgs/DiagnosticArray`` on ``/diagnostics`` with one status,
 name ``fc_bag_recorder``, values ``pid`` (its process id), ``file`` (the bag file it writes), ``topics``
 (recorded), ``waiting`` (topics with a publisher in the graph it has not
-matched yet, comma-separated) and ``ready`` (``true`` when none is waiting):
-level OK when ready, WARN otherwise. fc-run holds a lockstep run until the
-respawned recorder's process reports ready, so no window is lost.
+matched yet, and the ``--require`` topics it has not matched a publisher
+of, whether the graph shows one yet or not; comma-separated) and ``ready``
+(``true`` when none is waiting): level OK when ready, WARN otherwise.
+fc-run holds a lockstep run until the respawned recorder's process reports
+ready, so no window is lost; it requires ``/throughput`` and ``/esc/state``,
+whose publishers are up during the hold, so that a recorder whose graph
+does not show them yet (discovery takes seconds on a loaded machine) is
+not ready either.
 
 A topic enters the bag (its channel, with ``offered_qos_profiles``) once it
 has a publisher: at subscription if one is known, else when the graph shows
@@ -95,11 +100,13 @@ class Recorder:
     """Subscribe ``node`` to ``topics`` ({name: 'pkg/msg/Type'}) or, if None, to every
     topic discovered, writing into ``writer``; the graph is checked every
     ``discovery_period_s`` of wall time. Topics whose type is not installed are
-    skipped."""
+    skipped. ``required`` topics count as waiting until a publisher is matched
+    (module docstring, "Status")."""
 
-    def __init__(self, node, writer, topics=None, *, discovery_period_s=0.25,
+    def __init__(self, node, writer, topics=None, *, required=(), discovery_period_s=0.25,
                  flush_check_period_s=0.2, status_period_s=0.5):
         self._node = node
+        self._required = frozenset(required)
         self._writer = writer
         self._subscriptions = {}
         self._unpublished = {}  # name -> type: subscribed, not in the bag until a publisher shows
@@ -122,11 +129,15 @@ class Recorder:
         return sorted(name for name, sub in self._subscriptions.items() if sub is not None)
 
     def waiting(self):
-        """Topics with a publisher in the graph that no subscription of ours has matched yet."""
-        deferred = [name for name in self._deferred if self._offered(name)]
+        """Topics with a publisher in the graph that no subscription of ours has matched yet,
+        and required topics no subscription of ours has matched a publisher of."""
+        def awaited(name):
+            return name in self._required or self._offered(name)
+        deferred = [name for name in self._deferred if awaited(name)]
         unmatched = [name for name, sub in self._subscriptions.items()
-                     if sub is not None and sub.get_publisher_count() == 0 and self._offered(name)]
-        return sorted(deferred + unmatched)
+                     if sub is not None and sub.get_publisher_count() == 0 and awaited(name)]
+        missing = [name for name in self._required if name not in self._subscriptions]
+        return sorted(set(deferred + unmatched + missing))
 
     def publish_status(self):
         """One status on ``/diagnostics`` (module docstring, "Status")."""
@@ -224,14 +235,17 @@ def _arguments(argv):
     existing.add_argument("--append", action="store_true",
                           help="continue the bag in --out with its next file (a new bag if none)")
     parser.add_argument("--flush-period-s", type=float, default=1.0)
+    parser.add_argument("--require", nargs="+", default=[], metavar="/NAME",
+                        help="topics not ready (status) until a publisher of each is matched")
     return parser.parse_args(argv)
 
 
-def _record(node, executor, writer, topics, should_stop):
-    """Record ``topics`` into ``writer`` until ``should_stop()``; the bag is closed on the
-    way out, whatever happens. Raises fsio.WriteError when the bag could not be written."""
+def _record(node, executor, writer, topics, should_stop, required=()):
+    """Record ``topics`` into ``writer`` until ``should_stop()`` (``required``: see
+    Recorder); the bag is closed on the way out, whatever happens. Raises
+    fsio.WriteError when the bag could not be written."""
     try:
-        Recorder(node, writer, topics)
+        Recorder(node, writer, topics, required=required)
         while not should_stop():
             executor.spin_once(timeout_sec=0.1)
         _drain(executor, writer)
@@ -274,7 +288,7 @@ def main(argv=None):
     try:
         _record(node, executor, writer, topics,
                 lambda: stop or not context.ok() or (deadline is not None
-                                                     and time.monotonic() >= deadline))
+                                                     and time.monotonic() >= deadline), args.require)
     except WriteError as err:  # the writer has stopped and cut the file back to its last flush
         print(f"fc_bag.recorder: error: {err}", file=sys.stderr)
         return 1

@@ -245,7 +245,9 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
     nodes = [
         NodeProcess("recorder", "fc_bag.recorder",
                     extra_args=("--out", str(out / "bag"), "--use-sim-time", "--topics",
-                                *(f"{name}:{t}" for name, t in TOPICS.items())),
+                                *(f"{name}:{t}" for name, t in TOPICS.items()),
+                                # ready (the respawn handshake) only once these publishers are matched
+                                "--require", "/throughput", "/esc/state"),
                     respawn_args=("--append",)),
         NodeProcess("planner_node", "planner_node.node", planner),
         NodeProcess("fc_sim_node", "fc_sim_node.node", sim_params),

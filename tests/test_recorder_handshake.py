@@ -49,6 +49,35 @@ def test_the_recorder_waits_for_a_published_topic_until_it_has_matched_it(tmp_pa
     publisher_node.destroy_node()
 
 
+def test_a_required_topic_keeps_the_recorder_waiting_until_its_publisher_is_matched(tmp_path, rclpy_context):
+    """Unlike a topic nobody publishes, a required one is waited for before the graph shows
+    its publisher: a respawned recorder is not ready while its discovery lags."""
+    from rclpy.node import Node
+
+    from fc_bag.recorder import Recorder
+    from fc_bag.writer import BagWriter
+    from fc_ros.qos import ESC_STATE_QOS
+    from msgs_schema.msg import EscState
+
+    publisher_node = Node("required_pub", context=rclpy_context)
+    recorder_node = Node("required_recorder", context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(recorder_node)
+    with BagWriter(tmp_path / "bag") as writer:
+        recorder = Recorder(recorder_node, writer, {"/esc/state": "msgs_schema/msg/EscState"},
+                            required=["/esc/state"])
+        assert recorder.waiting() == ["/esc/state"]  # no publisher yet, and still awaited
+        for _ in range(10):
+            executor.spin_once(timeout_sec=0.05)
+        assert recorder.waiting() == ["/esc/state"]
+        publisher_node.create_publisher(EscState, "/esc/state", ESC_STATE_QOS)
+        _spin_until(executor, lambda: recorder.waiting() == [])
+        assert recorder.topics == ["/esc/state"]
+    executor.shutdown()
+    recorder_node.destroy_node()
+    publisher_node.destroy_node()
+
+
 class _StandInSim:
     """A node named fc_sim_node with a run-time ``hold`` parameter, and a recorder status publisher."""
 
