@@ -9,8 +9,8 @@ import random
 
 import pytest
 import yaml
-from test_floor import GOOD
-from test_sim_planner import greedy_plan
+from helpers.floors import GOOD
+from helpers.planners import greedy_plan
 
 from fc_digout.plan import FREE, CostWeights
 from fc_harness import regime

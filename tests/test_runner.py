@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from test_floor import GOOD
+from helpers.floors import GOOD
 
 from fc_harness import runner, study, sweeps
 from fc_harness.inprocess import RunSpec, run

@@ -9,8 +9,8 @@ import functools
 import pickle
 
 import pytest
+from helpers.planners import greedy_plan
 from test_sim_golden import CASES
-from test_sim_planner import greedy_plan
 
 from fc_digout.plan import CostWeights
 from fc_sim_node import checkpoint, invariants
@@ -52,7 +52,7 @@ def test_a_checkpoint_leaves_the_planner_and_trace_out_and_keeps_them_on_the_ori
     sim.run_until(300.0)
     data = checkpoint.dumps(sim)
     assert sim.digouts.planner is PLANNER and sim.trace is not None
-    assert b"greedy_plan" not in data and b"test_sim_planner" not in data
+    assert b"greedy_plan" not in data and b"helpers.planners" not in data
     other = functools.partial(greedy_plan, weights=CostWeights(gamma=0.0))
     assert checkpoint.loads(data, sim.floor, other).digouts.planner is other
 

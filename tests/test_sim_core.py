@@ -7,8 +7,8 @@ import math
 import random
 
 import pytest
-from test_floor import GOOD
-from test_sim_planner import failing_planner, greedy_plan
+from helpers.floors import GOOD
+from helpers.planners import failing_planner, greedy_plan
 
 from fc_digout.plan import CostWeights, Plan, PlanStatus
 from fc_sim_node import invariants

@@ -25,8 +25,8 @@ import pathlib
 import sys
 
 import pytest
-from test_floor import GOOD
-from test_sim_planner import failing_planner, greedy_plan
+from helpers.floors import GOOD
+from helpers.planners import failing_planner, greedy_plan
 
 from fc_digout.plan import CostWeights
 from fc_sim_node.floor import build_floor

@@ -6,7 +6,7 @@ import json
 
 import pytest
 import yaml
-from test_floor import GOOD
+from helpers.floors import GOOD
 
 from esc_tuner_node.esc import EscSettings
 from fc_harness import experiments, study, sweeps

@@ -5,8 +5,8 @@ import functools
 import random
 
 import pytest
-from test_floor import GOOD
-from test_sim_planner import greedy_plan
+from helpers.floors import GOOD
+from helpers.planners import greedy_plan
 
 from fc_digout.plan import FREE, CostWeights
 from fc_sim_node import checkpoint, invariants

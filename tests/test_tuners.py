@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 import yaml
-from test_floor import GOOD
+from helpers.floors import GOOD
 
 from esc_tuner_node import bo
 from esc_tuner_node.esc import PAPER_OMEGA_GAMMA_RAD_S, PAPER_OMEGA_RHO_RAD_S, EscSettings, TunedParameter

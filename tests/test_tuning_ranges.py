@@ -6,7 +6,7 @@ import json
 
 import pytest
 import yaml
-from test_floor import GOOD
+from helpers.floors import GOOD
 
 from esc_tuner_node.esc import GAMMA_RANGE, RHO_RANGE
 from esc_tuner_node.tuned import builtin_parameters, builtin_ranges, default_initial

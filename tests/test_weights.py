@@ -9,7 +9,7 @@ import math
 
 import pytest
 import yaml
-from test_floor import GOOD
+from helpers.floors import GOOD
 from test_tuning_ranges import SMALL5
 
 from esc_tuner_node.esc import EscSettings

@@ -1,0 +1,1 @@
+"""What several test modules share: floors, planners. No tests here."""
