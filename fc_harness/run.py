@@ -314,11 +314,13 @@ GRAPH_TOPICS = ("/throughput", "/esc/state", "/station_status")
 """The node names a run starts and topics it publishes; a domain where any of them is seen is taken."""
 
 
-def graph_on_domain(domain_id: int, wait_s: float = 3.0) -> list[str]:
+def graph_on_domain(domain_id: int, wait_s: float = 4.0) -> list[str]:
     """What of another run is on ``domain_id`` (loopback discovery): the nodes
     of :data:`GRAPH_NODES` and the graph's topics with a publisher, looked
     for during ``wait_s`` (topics are discovered at once, node names can take
-    seconds on a loaded machine)."""
+    seconds on a loaded machine). A participant that misses the other's first
+    announcements finds it at its next periodic one, every 3 s in FastDDS:
+    the wait is longer than that (a 3-s wait missed a graph once under load)."""
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
