@@ -283,7 +283,6 @@ class EscTunerNode(Node):
         by_node: dict[str, list[int]] = {}
         for i, s in enumerate(states):
             by_node.setdefault(s.node, []).append(i)
-        for s in states:
             self._sent.setdefault((s.node, s.name), deque(maxlen=OWN_VALUES)).append(float(s.applied_raw))
         for node, idx in by_node.items():
             req = SetParameters.Request(parameters=[

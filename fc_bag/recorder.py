@@ -136,8 +136,9 @@ class Recorder:
         deferred = [name for name in self._deferred if awaited(name)]
         unmatched = [name for name, sub in self._subscriptions.items()
                      if sub is not None and sub.get_publisher_count() == 0 and awaited(name)]
-        missing = [name for name in self._required if name not in self._subscriptions]
-        return sorted(set(deferred + unmatched + missing))
+        undiscovered = [name for name in self._required  # with --all: not seen in the graph yet
+                        if name not in self._deferred and name not in self._subscriptions]
+        return sorted(deferred + unmatched + undiscovered)
 
     def publish_status(self):
         """One status on ``/diagnostics`` (module docstring, "Status")."""
