@@ -74,15 +74,6 @@ from esc_tuner_node.checks import clip01, dataclass_fields, finite, json_number,
 
 PAPER_OMEGA_RAD_S = 0.002
 """Dither frequency of the paper's single-parameter runs (period ~52 min)."""
-PAPER_OMEGA_RHO_RAD_S = 0.0028
-"""Dither frequency of rho in the paper's two-parameter runs."""
-PAPER_OMEGA_GAMMA_RAD_S = 0.0007
-"""Dither frequency of gamma in the paper's two-parameter runs."""
-GAMMA_RANGE = (0.0, 20.0)
-"""Default range of the dig cost gamma (planner_node)."""
-RHO_RANGE = (0.5, 5.0)
-"""Default range of the queue factor rho: covers the paper's 1..4.3 with room
-either side; the simulator rounds rho * nominal_queue itself."""
 
 _TIME_EPS_S = 1e-3
 

@@ -66,7 +66,7 @@ from std_srvs.srv import Trigger
 from esc_tuner_node.esc import MAX_NOMINAL_WINDOWS, EscSettings, ParameterState, TunedParameter
 from esc_tuner_node.intake import Refused, WindowIntake
 from esc_tuner_node.throughput import TIME_EPS_S, interval_throughput
-from esc_tuner_node.tuned import BUILTIN, Builtin, omega_for
+from esc_tuner_node.tuned import DEFAULT_TUNED, omega_for
 from esc_tuner_node.tuners import METHODS, Tuner, make_tuner, tuner_from_dict
 from fc_bag.fsio import WriteError, write_atomic
 from fc_ros.launch import StartupError, run_node
@@ -74,6 +74,7 @@ from fc_ros.params import ParamSpec, check_overrides, declare, start_overrides, 
 from fc_ros.qos import ESC_STATE_QOS, THROUGHPUT_QOS
 from fc_ros.run_id import RunFilter
 from fc_ros.time import to_msg, to_s
+from fc_tunables import TUNABLES
 from msgs_schema.msg import EscParameter, EscState, Throughput
 
 OVERRIDE_POLICIES = ("hold", "recenter", "ignore")
@@ -85,7 +86,7 @@ PARAMS = (
     ParamSpec("active", True, "Set the parameters (false: the fixed policy, measuring only)", read_only=True),
     ParamSpec("method", "esc", f"Tuner: {', '.join(METHODS)} (docs/esc.md)", read_only=True),
     ParamSpec("seed", 1, "Seed of the randomised tuners (spsa, bo)", 0, 2**31 - 1, read_only=True),
-    ParamSpec("tuned", ["gamma", "rho"], "Names of the tuned parameters", read_only=True),
+    ParamSpec("tuned", list(DEFAULT_TUNED), "Names of the tuned parameters", read_only=True),
     ParamSpec("dt_s", 300.0, "Update period (sim seconds)", 1.0, 86_400.0, read_only=True),
     ParamSpec("tau_h_s", 2520.0, "High-pass time constant (s)", 1.0, 1e6, read_only=True),
     ParamSpec("tau_l_s", 1440.0, "Low-pass time constant (s)", 1.0, 1e6, read_only=True),
@@ -125,15 +126,15 @@ one /esc/state each); a longer run of them is skipped in one hold."""
 
 
 def tuned_specs(name: str, n_tuned: int, bounds: tuple[float, float] | None = None) -> tuple[ParamSpec, ...]:
-    """Per-parameter settings, defaulting to the built-in ones for gamma and rho
-    (another name must be given its node and range). ``bounds``: the
-    ``lower``/``upper`` in use, on which a built-in's default theta_0 is
+    """Per-parameter settings, defaulting to the registry's for a tunable
+    (fc_tunables; another name must be given its node and range). ``bounds``:
+    the ``lower``/``upper`` in use, on which a tunable's default theta_0 is
     placed (gamma: 0.4 of the range), so a range set at start-up without an
     ``initial`` starts inside it."""
-    b = BUILTIN.get(name, Builtin(node="", lower=0.0, upper=1.0, initial=0.0, omega=0.0))
-    node, lower, upper, integer = b.node, b.lower, b.upper, b.integer
-    initial = b.initial_in(*(bounds or (lower, upper)))
-    where = "" if b.initial_normalised is None else f" (default: {b.initial_normalised:g} of [lower, upper])"
+    t = TUNABLES.get(name)
+    node, (lower, upper), integer = (t.owner, t.tuning, t.integer) if t else ("", (0.0, 1.0), False)
+    initial = t.initial_in(*(bounds or (lower, upper))) if t else 0.0
+    where = "" if t is None or t.initial_fraction is None else f" (default: {t.initial_fraction:g} of [lower, upper])"
     omega = omega_for(name, n_tuned)
     return (
         ParamSpec(f"{name}.node", node, f"Node that owns {name}", read_only=True),

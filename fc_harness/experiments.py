@@ -51,6 +51,7 @@ from fc_harness.study import (
     gain_pct,
     gamma_at,
     map_gamma_range,
+    map_range,
     md_table,
     mean_ci,
     pyplot,
@@ -202,14 +203,19 @@ def exp_optimum(a: argparse.Namespace, out: Path) -> None:
         "after a 50 % logout, rho 3": dict(rho0=3.0, events=[ScenarioEvent("logout", 0.5, logout_s)]),
     }
     seeds = range(a.seed0, a.seed0 + a.seeds)
+    rho_lo, rho_hi = map_range(map_name, "rho")
     specs = {}
     for c, over in enumerate(conditions.values()):
+        # Fixed policy: gamma is not tuned, so levels beyond its range are
+        # allowed; the passive tuner records rho, its range widened to a
+        # condition's rho beyond the map's (rho 4 on MAP2's [0.5, 3.9]).
+        rho0 = over["rho0"]
+        widen = {} if rho_lo <= rho0 <= rho_hi else {"ranges": {"rho": [min(rho_lo, rho0), max(rho_hi, rho0)]}}
         for g in levels:
             for s in seeds:
-                # fixed policy; gamma is not tuned, so levels beyond its range are allowed
                 spec = RunSpec(map=map_name, robots=n0, hours=a.hours, seed=s, gamma0=g, policy="fixed",
                                tuned=("rho",), sim=a.sim, esc=a.esc)
-                specs[f"opt_c{c}_g{g:g}_s{s}"] = replace(spec, **over)
+                specs[f"opt_c{c}_g{g:g}_s{s}"] = replace(spec, **over, **widen)
     res = run_all(specs, out, a.jobs)
     rows, data = [], []
     for c, label in enumerate(conditions):

@@ -22,7 +22,7 @@ from typing import Any
 
 from esc_tuner_node.esc import EscSettings, TunedParameter
 from esc_tuner_node.throughput import TIME_EPS_S, interval_throughput
-from esc_tuner_node.tuned import builtin_parameters, builtin_ranges, default_initial
+from esc_tuner_node.tuned import DEFAULT_TUNED, builtin_parameters, builtin_ranges, default_initial
 from esc_tuner_node.tuners import make_tuner
 from fc_digout.plan import CostWeights
 from fc_harness.summary import PARAM_FIELDS, clean, totals
@@ -176,7 +176,7 @@ class RunSpec:
     policy: str = "esc"  # or "fixed"
     method: str = "esc"  # the tuner, with policy "esc"
     oracle: dict = field(default_factory=dict)  # method oracle's values, {name: raw}
-    tuned: tuple[str, ...] = ("gamma", "rho")
+    tuned: tuple[str, ...] = DEFAULT_TUNED
     esc: dict = field(default_factory=dict)  # EscSettings overrides
     events: list = field(default_factory=list)  # simulator scenario events
     sim: dict = field(default_factory=dict)  # SimConfig overrides (--sim)
@@ -196,12 +196,13 @@ class RunSpec:
             return self
         return dataclasses.replace(self, gamma0=default_initial("gamma", self.tuning_ranges(floor)))
 
-    def parameters(self, floor: Floor | None = None) -> list[TunedParameter]:
-        """The tuned parameters on this run's ranges; ValueError naming the map
-        when an initial value lies outside its range."""
+    def parameters(self, floor: Floor | None = None, alpha0: float = 1.0) -> list[TunedParameter]:
+        """The tuned parameters on this run's ranges (``alpha0``: alpha's
+        start, the run's plan weight); ValueError naming the map when an
+        initial value lies outside its range."""
         floor = load_floor(self.map) if floor is None else floor
         try:
-            return builtin_parameters(self.tuned, {"gamma": self.gamma0, "rho": self.rho0},
+            return builtin_parameters(self.tuned, {"gamma": self.gamma0, "rho": self.rho0, "alpha": alpha0},
                                       self.tuning_ranges(floor))
         except ValueError as err:
             where = "RunSpec.ranges" if self.ranges else \
@@ -226,7 +227,6 @@ def run(spec: RunSpec, progress: Callable[[float, float], None] | None = None,
     spec = spec.resolved(floor)
     assert spec.gamma0 is not None
     settings = EscSettings(**spec.esc)
-    seeker = make_tuner(spec.method, spec.parameters(floor), settings, spec.seed, spec.oracle)
     unknown = sorted(set(spec.planner) - {"max_lifted", "max_expansions"})
     if unknown:
         raise ValueError(f"RunSpec.planner: unknown option(s) {', '.join(unknown)}; known: max_lifted, "
@@ -235,16 +235,15 @@ def run(spec: RunSpec, progress: Callable[[float, float], None] | None = None,
         raise ValueError(f"RunSpec.weights: must be one of {', '.join(WEIGHTS)}, got {spec.weights!r}")
     cfg = sim_config(spec.robots, spec.seed, spec.rho0, spec.sim, spec.events)
     alpha_beta = plan_weights(spec.weights, floor, cfg)
+    seeker = make_tuner(spec.method, spec.parameters(floor, alpha_beta["alpha"]), settings, spec.seed, spec.oracle)
     weights = {**alpha_beta, "gamma": spec.gamma0}
     sim = Simulation(floor, cfg, lambda request: plan_digout(request, CostWeights(**weights), **spec.planner))
     active = spec.policy == "esc"
+    setters = {"planner_node": weights.__setitem__, "fc_sim_node": sim.set_parameter}  # the owners' setters
 
     def apply(states) -> None:
         for s in states:
-            if s.name == "gamma":
-                weights["gamma"] = s.applied_raw
-            else:
-                sim.set_rho(s.applied_raw)
+            setters[s.node](s.name, s.applied_raw)
 
     if active:
         apply(seeker.states())

@@ -31,12 +31,14 @@ import time
 import uuid
 from pathlib import Path
 
+from esc_tuner_node.tuned import DEFAULT_TUNED
 from fc_bag.reader import BagError
 from fc_harness.graph import PROFILE_ENVS, Graph, NodeDied, NodeProcess, Respawn, isolated_env
 from fc_harness.weights import WEIGHTS, WEIGHTS_HELP
 from fc_ros.time import to_s
 from fc_sim_node.config import SimConfig
 from fc_sim_node.floor import FloorError
+from fc_tunables import TUNABLES
 
 TOPICS = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -67,7 +69,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--rho", type=float, default=2.0, help="initial queue scale")
     ap.add_argument("--gamma", type=float, default=None,
                     help="initial dig cost; default 0.4 of the map's gamma range (8 on the global [0, 20])")
-    ap.add_argument("--tuned", default="gamma,rho", help="comma-separated parameters the tuner moves")
+    ap.add_argument("--tuned", default=",".join(DEFAULT_TUNED),
+                    help=f"comma-separated parameters the tuner moves, of {', '.join(TUNABLES)}")
     ap.add_argument("--weights", choices=WEIGHTS, default=WEIGHTS[0],
                     help=WEIGHTS_HELP + "; set as planner_node's alpha and beta at start. The map's gamma range "
                          "is measured at count weights: with seconds give --gamma and --esc gamma.lower/upper "
@@ -194,7 +197,7 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
     bad ``--esc``/``--sim`` name or value, or a planner weight out of range."""
     from esc_tuner_node.node import PARAMS as ESC_PARAMS
     from esc_tuner_node.node import tuned_specs
-    from esc_tuner_node.tuned import BUILTIN, builtin_parameters, default_initial
+    from esc_tuner_node.tuned import builtin_parameters, default_initial
     from fc_sim_node.node import PARAMS as SIM_PARAMS
 
     tuned = [t for t in args.tuned.split(",") if t]
@@ -203,21 +206,21 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
     run_id = uuid.uuid4().hex[:12]  # on every window and ESC state: another run's messages are ignored
     esc_params = {"active": args.policy == "esc", "tuned": tuned, "state_file": str(out / "esc_state.json"),
                   "use_sim_time": True, "pick_capacity": capacity, "seed": args.seed, "run_id": run_id}
-    initial = {"gamma": gamma0, "rho": args.rho}
+    planner = planner_params(args, gamma0)
+    initial = {"gamma": gamma0, "rho": args.rho, "alpha": planner["alpha"]}
     for name in tuned:
-        if name in BUILTIN:
+        if name in TUNABLES:
             esc_params[f"{name}.lower"], esc_params[f"{name}.upper"] = ranges[name]
         if name in initial:
             esc_params[f"{name}.initial"] = float(initial[name])
     esc_specs = [*ESC_PARAMS, *(s for n in tuned for s in tuned_specs(n, len(tuned)))]
     esc_params.update(node_overrides("--esc", "esc_tuner_node", args.esc, esc_specs))
-    builtin = [n for n in tuned if n in BUILTIN]
+    builtin = [n for n in tuned if n in TUNABLES]
     try:  # what the tuner will check at start-up, said before anything starts
         builtin_parameters(builtin, {n: esc_params.get(f"{n}.initial") for n in builtin},
                            {n: (esc_params[f"{n}.lower"], esc_params[f"{n}.upper"]) for n in builtin})
     except ValueError as err:
         raise ValueError(f"{args.map}: {err}") from None
-    planner = planner_params(args, gamma0)
     range_given = {"gamma.lower", "gamma.upper"} <= {p.partition("=")[0] for p in args.esc}
     if args.weights != "count" and (args.gamma is None or ("gamma" in tuned and not range_given)):
         print(f"fc-run: warning: --weights {args.weights}: gamma's initial value {gamma0:g} and range "
@@ -643,11 +646,9 @@ def write_results(out: Path, config: dict) -> tuple[dict, list[Path]]:
 
 def _ranges(config: dict) -> dict[str, list[float]]:
     """[lower, upper] of each tuned parameter, as the tuner was configured."""
-    from esc_tuner_node.tuned import BUILTIN
-
     esc = config["esc"]
-    return {name: [esc.get(f"{name}.lower", BUILTIN[name].lower if name in BUILTIN else 0.0),
-                   esc.get(f"{name}.upper", BUILTIN[name].upper if name in BUILTIN else 1.0)]
+    default = {name: TUNABLES[name].tuning if name in TUNABLES else (0.0, 1.0) for name in config["tuned"]}
+    return {name: [esc.get(f"{name}.lower", default[name][0]), esc.get(f"{name}.upper", default[name][1])]
             for name in config["tuned"]}
 
 

@@ -28,6 +28,8 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from fc_tunables import Tunable
+
 
 @dataclass(frozen=True)
 class ParamSpec:
@@ -74,6 +76,12 @@ class ParamSpec:
             if not self.lower <= value <= self.upper:
                 return f"{self.name} must be in [{self.lower}, {self.upper}], got {value}"
         return None
+
+
+def tunable_spec(t: Tunable) -> ParamSpec:
+    """The owner node's parameter for tunable ``t`` (fc_tunables): its
+    description, its accepted range, its default theta_0 as the start value."""
+    return ParamSpec(t.name, round(t.default) if t.integer else float(t.default), t.description, *t.accepted)
 
 
 Validator = Callable[[dict[str, Any]], str | None]

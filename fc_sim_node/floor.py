@@ -24,6 +24,8 @@ from typing import Any, NoReturn
 
 import yaml
 
+from fc_tunables import TUNABLES
+
 MAPS_DIR = resources.files(__package__).joinpath("maps")
 """The shipped maps, ``<name>.yaml``: package data of fc_sim_node, found wherever it is installed."""
 
@@ -48,11 +50,6 @@ route tables stay under 300 MB (a long thin grid has up to twice the
 crossings). 6.4 times MAP2's 640 blocks (34 times MAP1's and MAP1_N1's 120).
 A block itself has at most 20 x 20 = 400 cells (``blocks.size_cells``), the
 planner's MAX_CELLS."""
-TUNING_BOUNDS = {"gamma": (0.0, 20.0), "rho": (0.1, 10.0)}
-"""Parameters a map's ``tuning:`` section may give a range for, and the interval
-each range must lie in: the planner_node's gamma and the fc_sim_node's rho
-parameter ranges (the tuner sets values in the map's range on those nodes)."""
-
 # Directions of travel, for turn accounting: east, north, west, south.
 EAST, NORTH, WEST, SOUTH = 0, 1, 2, 3
 
@@ -206,9 +203,10 @@ def load_floor(name_or_path: str) -> Floor:
     Raises FloorError naming the file, and the field on any problem: no such
     file, unknown keys, wrong types, blocks off the floor, density outside
     (0, 1], stations off the floor edge or unreachable through lanes, more
-    robots than free cells, a ``tuning:`` range that is empty or outside its
-    parameter's range (TUNING_BOUNDS), a floor of more than MAX_FLOOR_CELLS
-    cells or more than MAX_BLOCKS blocks (refused before anything is built).
+    robots than free cells, a ``tuning:`` range that is empty or outside what
+    its parameter's owner accepts (fc_tunables), a floor of more than
+    MAX_FLOOR_CELLS cells or more than MAX_BLOCKS blocks (refused before
+    anything is built).
     """
     shipped = not name_or_path.endswith((".yaml", ".yml"))
     if shipped:
@@ -326,16 +324,17 @@ def build_floor(doc: object, label: str = "<map>") -> Floor:
 
 
 def _tuning(v: _Validator, raw: object) -> dict[str, tuple[float, float]]:
-    """The optional ``tuning:`` section: ``{name: [lower, upper]}`` for names in TUNING_BOUNDS."""
+    """The optional ``tuning:`` section: ``{name: [lower, upper]}`` for tunable
+    names (fc_tunables), each inside what its owner node accepts."""
     if raw is None:
         return {}
-    raw = v.mapping(raw, "tuning", set(TUNING_BOUNDS))
+    raw = v.mapping(raw, "tuning", set(TUNABLES))
     ranges = {}
     for name, pair in raw.items():
         where = f"tuning.{name}"
         if not (isinstance(pair, list) and len(pair) == 2):
             v.fail(where, f"must be [lower, upper], got {pair!r}")
-        lo, hi = TUNING_BOUNDS[name]
+        lo, hi = TUNABLES[name].accepted
         lower, upper = (v.number(x, f"{where}[{i}]") for i, x in enumerate(pair))
         for i, x in enumerate((lower, upper)):
             if not lo <= x <= hi:

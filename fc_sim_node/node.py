@@ -63,7 +63,7 @@ from fc_bag.fsio import WriteError
 from fc_digout.client import PlannerClient
 from fc_digout.plan import DigoutRequest, Plan, PlannerUnavailable
 from fc_ros.launch import StartupError, run_node
-from fc_ros.params import ParamSpec, declare, values
+from fc_ros.params import ParamSpec, declare, tunable_spec, values
 from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
 from fc_ros.run_id import RunFilter
 from fc_ros.time import to_msg, to_s
@@ -72,6 +72,7 @@ from fc_sim_node.config import BLOCK_CONFLICTS, INITIAL_FLOORS, MODEL_OPTIONS, P
 from fc_sim_node.floor import FloorError, load_floor
 from fc_sim_node.floor_view import floor_markers
 from fc_sim_node.simulation import ScenarioEvent, SimConfig, Simulation, WindowReport
+from fc_tunables import TUNABLES
 from msgs_schema.msg import EscState, StationState, StationStatus, Throughput
 
 PARAMS = (
@@ -79,7 +80,7 @@ PARAMS = (
     ParamSpec("robots", 300, "Number of robots", 1, 100_000, read_only=True),
     ParamSpec("seed", 1, "Random seed of the run", 0, 2**31 - 1, read_only=True),
     ParamSpec("duration_s", 28_800.0, "Sim seconds to run; 0 runs until stopped", 0.0, 1e8, read_only=True),
-    ParamSpec("rho", 2.0, "Queue scale: each station queues up to round(rho * nominal) requests", 0.1, 10.0),
+    tunable_spec(TUNABLES["rho"]),
     ParamSpec("real_time_factor", 1.0, "Sim seconds per wall second; 0 runs as fast as possible", 0.0, 1e6),
     ParamSpec("lockstep", False, "Hold sim time at each sync point until /esc/state for it arrives", read_only=True),
     ParamSpec("sync_period_s", 300.0, "Sim seconds between lockstep sync points", 1.0, 86_400.0, read_only=True),
@@ -255,8 +256,8 @@ class SimNode(Node):
     # --- parameters and inputs -------------------------------------------------
     def _on_params_set(self, params) -> None:
         for param in params:
-            if param.name == "rho":
-                self.sim.set_rho(param.value)
+            if param.name in TUNABLES and TUNABLES[param.name].owner == "fc_sim_node":
+                self.sim.set_parameter(param.name, param.value)
             elif param.name == "real_time_factor":
                 self._pace_anchor = None  # re-anchor pacing at the new rate
         self._p = values(self, PARAMS)

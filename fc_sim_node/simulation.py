@@ -146,6 +146,15 @@ class Simulation:
             raise ValueError(f"rho must be finite and > 0, got {rho!r}")
         self.stations.set_rho(float(rho))
 
+    def set_parameter(self, name: str, value: float) -> None:
+        """Set tunable ``name`` (fc_tunables, owner fc_sim_node) from now
+        on: the in-process setter and the node's. KeyError for a name the
+        simulator does not own; the setter's ValueError for a bad value."""
+        setters = {"rho": self.set_rho}
+        if name not in setters:
+            raise KeyError(f"the simulator owns no tunable parameter {name!r}; it owns {', '.join(setters)}")
+        setters[name](value)
+
     def set_station_online(self, station_id: str, online: bool) -> None:
         """Log a station on or off; KeyError on an unknown id.
 

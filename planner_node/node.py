@@ -16,17 +16,16 @@ from rclpy.node import Node
 from fc_digout.messages import plan_to_response, request_from_msg
 from fc_digout.plan import CostWeights
 from fc_ros.launch import run_node
-from fc_ros.params import ParamSpec, declare, values
+from fc_ros.params import ParamSpec, declare, tunable_spec, values
+from fc_tunables import TUNABLES
 from msgs_schema.srv import PlanDigout
 from planner_node.search import MAX_EXPANSIONS, MAX_LIFTED, TIME_BUDGET_S, plan_with_bound
 
 PARAMS = (
-    ParamSpec("alpha", 1.0, "Cost of one SLIDE: 1 counts actions; fc-run --weights seconds sets its robot-seconds "
-              "(4.19 at the default kinematics, fc_harness/weights.py)", 0.0, 10.0),
+    tunable_spec(TUNABLES["alpha"]),
     ParamSpec("beta", 1.0, "Cost of one LIFT: 1 counts actions; fc-run --weights seconds sets its robot-seconds "
               "(5.69 at the default kinematics)", 0.0, 10.0),
-    ParamSpec("gamma", 8.0, "Cost of one DIG (sending a pod to another block), in the unit of alpha and beta",
-              0.0, 20.0),
+    tunable_spec(TUNABLES["gamma"]),
     ParamSpec("max_expansions", MAX_EXPANSIONS, "Search nodes expanded per request (deterministic budget)",
               100, 50_000_000),
     ParamSpec("time_budget_ms", TIME_BUDGET_S * 1000.0, "Wall time per request: a hang guard at the default; "

@@ -13,9 +13,10 @@ import yaml
 from helpers.floors import GOOD
 
 from esc_tuner_node import bo
-from esc_tuner_node.esc import PAPER_OMEGA_GAMMA_RAD_S, PAPER_OMEGA_RHO_RAD_S, EscSettings, TunedParameter
+from esc_tuner_node.esc import EscSettings, TunedParameter
 from esc_tuner_node.tuners import METHODS, make_tuner, tuner_from_dict
 from fc_harness.inprocess import RunSpec, run
+from fc_tunables import TUNABLES
 
 OPTIMUM = (0.7, 0.3)
 ORACLE = {"a": 14.0, "b": 0.5 + 0.3 * 4.5}  # the optimum in raw units
@@ -23,8 +24,8 @@ LEARNING = ("esc", "spsa", "bo", "bandit")
 
 
 def _params(integer=False, b0=2.0):
-    return [TunedParameter("n", "a", 0.0, 20.0, 8.0, PAPER_OMEGA_GAMMA_RAD_S, integer=integer),
-            TunedParameter("n", "b", 0.5, 5.0, b0, PAPER_OMEGA_RHO_RAD_S)]
+    return [TunedParameter("n", "a", 0.0, 20.0, 8.0, TUNABLES["gamma"].omega, integer=integer),
+            TunedParameter("n", "b", 0.5, 5.0, b0, TUNABLES["rho"].omega)]
 
 
 def _tuner(method, **kwargs):

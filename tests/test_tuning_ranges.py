@@ -8,14 +8,15 @@ import pytest
 import yaml
 from helpers.floors import GOOD
 
-from esc_tuner_node.esc import GAMMA_RANGE, RHO_RANGE
 from esc_tuner_node.tuned import builtin_parameters, builtin_ranges, default_initial
 from fc_harness import run as fc_run
 from fc_harness import tuning_ranges as tr
 from fc_harness.inprocess import RunSpec, run
 from fc_harness.weights import plan_weights
 from fc_sim_node.floor import FloorError, build_floor, load_floor
+from fc_tunables import TUNABLES
 
+GAMMA_RANGE, RHO_RANGE = TUNABLES["gamma"].tuning, TUNABLES["rho"].tuning
 TUNING = {"gamma": [1.0, 6.0], "rho": [0.5, 3.0]}
 
 
@@ -43,7 +44,7 @@ def test_a_maps_tuning_section_is_exposed_on_the_floor():
 
 
 @pytest.mark.parametrize("tuning, message", [
-    ({"alpha": [0, 1]}, "tiny.yaml: tuning.alpha: unknown key"),
+    ({"beta": [0, 1]}, "tiny.yaml: tuning.beta: unknown key"),
     ([1, 2], "tiny.yaml: tuning: must be a mapping"),
     ({"gamma": 3.0}, "tiny.yaml: tuning.gamma: must be [lower, upper]"),
     ({"gamma": [1, 2, 3]}, "tiny.yaml: tuning.gamma: must be [lower, upper]"),
@@ -94,8 +95,8 @@ def test_an_initial_value_outside_the_range_is_an_error_naming_the_range():
         builtin_parameters(["gamma"], {"gamma": 8.0}, TUNING)
     with pytest.raises(ValueError, match=r"initial rho 4 is outside its tuning range \[0.5, 3\]"):
         builtin_parameters(["rho"], {"rho": 4.0}, TUNING)
-    with pytest.raises(ValueError, match="no built-in parameter 'alpha'"):
-        builtin_ranges({"alpha": (0, 1)})
+    with pytest.raises(ValueError, match="no tunable parameter 'beta'"):
+        builtin_ranges({"beta": (0, 1)})
 
 
 # --- the in-process run ---------------------------------------------------------------
