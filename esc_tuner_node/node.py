@@ -24,7 +24,7 @@ unchanged, state still published): an interval its windows do not cover
 (:func:`esc_tuner_node.throughput.interval_throughput`: a missing window, or
 one that straddles the interval's start), and a step the law refuses because
 a value would not be finite (that state is not saved). More than
-``MAX_HELD_REPLAY`` intervals in a row with no window at all (windows resume
+``lockstep.MAX_HELD_REPLAY`` intervals in a row with no window at all (windows resume
 after a gap) are skipped in one hold, with one warning.
 
 Operators: a tuned parameter set by anyone else (``ros2 param set``, a
@@ -65,7 +65,7 @@ from std_srvs.srv import Trigger
 
 from esc_tuner_node.esc import MAX_NOMINAL_WINDOWS, EscSettings, ParameterState, TunedParameter
 from esc_tuner_node.intake import Refused, WindowIntake
-from esc_tuner_node.throughput import TIME_EPS_S, interval_throughput
+from esc_tuner_node.lockstep import Step, UpdateSteps, step_from_record, step_record
 from esc_tuner_node.tuned import DEFAULT_TUNED, omega_for
 from esc_tuner_node.tuners import METHODS, Tuner, make_tuner, tuner_from_dict
 from fc_bag.fsio import WriteError, write_atomic
@@ -120,11 +120,6 @@ CHECK_PERIOD_S = 0.2
 RESEND_S = 1.0
 """Wall seconds after which an unanswered parameter set is sent again."""
 
-MAX_HELD_REPLAY = 12
-"""Intervals with no window at all that are held one by one (one warning and
-one /esc/state each); a longer run of them is skipped in one hold."""
-
-
 def tuned_specs(name: str, n_tuned: int, bounds: tuple[float, float] | None = None) -> tuple[ParamSpec, ...]:
     """Per-parameter settings, defaulting to the registry's for a tunable
     (fc_tunables; another name must be given its node and range). ``bounds``:
@@ -174,18 +169,15 @@ class EscTunerNode(Node):
         check_overrides(self)  # before anything is set on other nodes
         self._p = p
         self._tuner = self._load_or_create(p, values(self, specs))
-        self._dt_s = p["dt_s"]
-        self._t_k = self._tuner.t_s  # start of the interval being measured
-        self._update_index = round(self._t_k / self._dt_s)
-        self._intake = WindowIntake(self._t_k, self._dt_s, p["pick_capacity"], THROUGHPUT_QOS.depth)
+        self._steps = UpdateSteps(self._tuner, p["dt_s"], p["active"])  # the step rules (lockstep.py)
+        self._intake = WindowIntake(self._steps.t_k, p["dt_s"], p["pick_capacity"], THROUGHPUT_QOS.depth)
         self._run = RunFilter(p["run_id"], lambda other: self.get_logger().warning(
             f"ignoring /throughput of run {other!r}: this run is {p['run_id']!r} "
             "(another run's simulator on this domain?)"))
-        self._windows: dict[float, dict] = {}  # t_end -> window row (t_start, t_end, completed), taken
         # node -> (future, param idx, first sent, request, last sent)
         self._pending: dict[str, tuple[object, list[int], float, SetParameters.Request, float]] = {}
         self._results: dict[int, tuple[bool, str]] = {}
-        self._inflight: tuple[float, float] | None = None  # (t_k, y) of an update whose sets are pending
+        self._inflight: Step | None = None  # the update whose sets are pending
         self._stale = 0
         self._sent: dict[tuple[str, str], deque[float]] = {}  # (node, name) -> values this tuner set lately
         self._held_by = ""  # manual_override hold: why updates hold ('' = not held)
@@ -203,10 +195,11 @@ class EscTunerNode(Node):
                                      qos_profile_parameter_events)
             self.create_service(Trigger, "~/resume", self._on_resume)
             self._apply_initial()
-        if self._resumed and self._t_k > 0:
-            # The state of the last update, again: the process this one replaces may have
-            # saved it and died before publishing it, and a simulator in lockstep waits for it.
-            self._publish(self._t_k, math.nan, save=False)
+        if self._resumed and self._steps.t_k > 0:
+            # The state of the last update, again, as it was published: the process this one
+            # replaces may have saved it and died before publishing it, and a simulator in
+            # lockstep waits for it.
+            self._republish()
         self.create_subscription(Throughput, "/throughput", self._on_window, THROUGHPUT_QOS)
         # Each /clock message moves sim time on: windows that waited for it are checked then.
         self._clock_jump = self.get_clock().create_jump_callback(
@@ -217,6 +210,7 @@ class EscTunerNode(Node):
 
     # --- tuner state -------------------------------------------------------
     _resumed = False  # set when the tuner resumed from its state_file
+    _published: dict | None = None  # the last /esc/state saved with the tuner's state (see _publish)
 
     def _load_or_create(self, p: dict, per_param: dict) -> Tuner:
         if p["method"] not in METHODS:
@@ -224,7 +218,12 @@ class EscTunerNode(Node):
         path = p["state_file"]
         if path and Path(path).exists():
             try:
-                tuner = tuner_from_dict(json.loads(Path(path).read_text()), p["method"], p["tuned"])
+                saved = json.loads(Path(path).read_text())
+                published = saved.pop("published", None) if isinstance(saved, dict) else None
+                tuner = tuner_from_dict(saved, p["method"], p["tuned"])
+                if published is not None:
+                    step_from_record(published, len(tuner.params))  # checked now, used by _republish
+                self._published = published
             except (OSError, ValueError) as err:
                 raise StartupError(f"cannot resume from {path}: {err}") from err
             self.get_logger().info(f"resuming from {path} at t={tuner.t_s:g} s")
@@ -252,13 +251,14 @@ class EscTunerNode(Node):
         return make_tuner(p["method"], params, settings, p["seed"], oracle)
 
     def _save(self) -> None:
-        """The tuner's state to ``state_file``, atomically; a write that fails
-        (a full disk) is logged and the previous state stays."""
+        """The tuner's state and the last /esc/state it published (``published``:
+        what a restart publishes again) to ``state_file``, atomically; a write
+        that fails (a full disk) is logged and the previous state stays."""
         path = self._p["state_file"]
         if not path:
             return
         try:
-            write_atomic(path, json.dumps(self._tuner.to_dict()))
+            write_atomic(path, json.dumps({**self._tuner.to_dict(), "published": self._published}))
         except WriteError as err:
             self.get_logger().error(f"state not saved: {err}")
 
@@ -397,84 +397,63 @@ class EscTunerNode(Node):
             self._stale += 1
             if self._stale == 1 or self._stale % 100 == 0:
                 self.get_logger().warning(f"ignoring stale throughput windows ({self._stale} so far)")
-        for w in taken:
-            self._windows[w["t_end"]] = w
+        self._steps.offer(taken)
         if taken:
             self._maybe_update()
 
     def _maybe_update(self) -> None:
-        """Run every update whose interval has been measured, one at a time; more than
-        MAX_HELD_REPLAY intervals with no window at all are skipped in one hold."""
-        while self._inflight is None and self._windows and max(self._windows) >= self._t_k + self._dt_s - TIME_EPS_S:
-            empty = math.floor((min(w["t_start"] for w in self._windows.values()) - self._t_k + TIME_EPS_S)
-                               / self._dt_s)
-            if empty > MAX_HELD_REPLAY:
-                self._skip(empty)
-                continue
-            t_k, t_next = self._t_k, self._t_k + self._dt_s  # y_k: the windows inside [t_k, t_next] only
-            ended = [w for t, w in self._windows.items() if t <= t_next + TIME_EPS_S]
-            self._windows = {t: w for t, w in self._windows.items() if t > t_next + TIME_EPS_S}
-            self._t_k = t_next
-            self._update_index += 1
+        """Close every interval now measured, one at a time (esc_tuner_node.lockstep):
+        an update's values are set first, and its state published once answered."""
+        while self._inflight is None and (step := self._steps.next(self._held_by)) is not None:
             self._results = {}
-            measured = interval_throughput(ended, t_k, t_next)
-            if not measured.covers(self._dt_s):
-                self.get_logger().warning(
-                    f"update at t={t_next:g} s held: windows cover {measured.covered_s:g} of {self._dt_s:g} s")
-                if self._p["active"]:
-                    self._tuner.hold(t_next)
-                self._publish(t_next, math.nan, hold_reason="missing throughput windows")
+            if step.warning:
+                self.get_logger().warning(step.warning)
+            if not step.applies:
+                self._publish(step)
                 continue
-            y = measured.rate_per_hour
-            if not self._p["active"]:
-                self._publish(t_next, y)
-                continue
-            if self._held_by:
-                self._tuner.hold(t_next)
-                self._publish(t_next, y, hold_reason=f"manual override: {self._held_by}; held until ~/resume")
-                continue
-            try:
-                states = self._tuner.update(t_next, y)
-            except ValueError as err:  # the step would overflow: refused, the interval holds
-                self.get_logger().warning(f"update at t={t_next:g} s held: {err}")
-                self._tuner.hold(t_next)
-                self._publish(t_next, y, hold_reason=f"law step refused: {err}", save=False)
-                continue
-            self._inflight = (t_next, y)
-            self._send(states)
+            self._inflight = step
+            assert step.states is not None
+            self._send(step.states)
             self._finish_if_answered()
-
-    def _skip(self, n: int) -> None:
-        """Close ``n`` intervals with no window at all in one hold: one warning, one /esc/state."""
-        t_to = self._t_k + n * self._dt_s
-        self.get_logger().warning(f"no throughput windows from t={self._t_k:g} to {t_to:g} s: "
-                                  f"{n} updates skipped in one hold")
-        self._t_k = t_to
-        self._update_index += n
-        self._results = {}
-        if self._p["active"]:
-            self._tuner.hold(t_to)
-        self._publish(t_to, math.nan, hold_reason=f"skipped {n} updates: no throughput windows")
 
     def _finish_if_answered(self) -> None:
         if self._pending or self._inflight is None:
             return
-        t_next, y = self._inflight
-        self._inflight = None
-        self._publish(t_next, y)
+        step, self._inflight = self._inflight, None
+        self._publish(step)
         self._maybe_update()
 
-    def _publish(self, t_s: float, y: float, hold_reason: str = "", save: bool = True) -> None:
+    def _publish(self, step: Step, sets: list[tuple[bool, str]] | None = None) -> None:
+        """/esc/state for ``step``; ``sets``: each parameter's (set_ok, reason),
+        by default the answers to the step's sets. A step that saves is saved
+        first, with what is published (a tuner killed in between publishes it
+        again on restart, :meth:`_republish`)."""
+        states, y = self._tuner.states(), step.y
+        if sets is None:
+            default = (not step.hold_reason and self._p["active"], step.hold_reason)
+            sets = [self._results.get(i, default) for i in range(len(states))]
         nominal = self._tuner.nominal_throughput
-        msg = EscState(run_id=self._run.run_id, update_index=self._update_index, active=self._p["active"],
+        msg = EscState(run_id=self._run.run_id, update_index=step.index, active=self._p["active"],
                        throughput=float(y),
                        throughput_normalised=float(y / nominal) if nominal and math.isfinite(y) else math.nan)
-        msg.header.stamp = to_msg(t_s)
-        default = (not hold_reason and self._p["active"], hold_reason)
-        msg.parameters = [parameter_msg(s, *self._results.get(i, default)) for i, s in enumerate(self._tuner.states())]
-        if save:
-            self._save()  # before publishing: a tuner killed in between publishes it again on restart
+        msg.header.stamp = to_msg(step.t)
+        msg.parameters = [parameter_msg(s, ok, reason) for s, (ok, reason) in zip(states, sets)]
+        if step.save:
+            self._published = step_record(step, sets)
+            self._save()
         self._state_pub.publish(msg)
+
+    def _republish(self) -> None:
+        """The saved tuner's last /esc/state again, as it was published (a
+        state file without one, or of an earlier interval: its update with
+        no throughput)."""
+        t_k, index = self._steps.t_k, self._steps.index
+        if self._published is not None:
+            step, sets = step_from_record(self._published, len(self._tuner.params))
+            if step.index == index and abs(step.t - t_k) <= 1e-6:
+                self._publish(step, sets)
+                return
+        self._publish(Step(t_k, index, math.nan, save=False))
 
 
 def main(args=None) -> int:

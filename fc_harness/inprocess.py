@@ -21,13 +21,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from esc_tuner_node.esc import EscSettings, TunedParameter
-from esc_tuner_node.throughput import TIME_EPS_S, interval_throughput
+from esc_tuner_node.lockstep import UpdateSteps
 from esc_tuner_node.tuned import DEFAULT_TUNED, builtin_parameters, builtin_ranges, default_initial
 from esc_tuner_node.tuners import make_tuner
 from fc_digout.plan import CostWeights
 from fc_harness.summary import PARAM_FIELDS, clean, totals
 from fc_harness.weights import WEIGHTS, plan_weights
 from fc_sim_node.floor import Floor, load_floor
+from fc_sim_node.schedule import RunSchedule
 from fc_sim_node.simulation import SimConfig, Simulation, WindowReport
 from planner_node.search import plan_digout
 
@@ -248,37 +249,34 @@ def run(spec: RunSpec, progress: Callable[[float, float], None] | None = None,
     if active:
         apply(seeker.states())
     end_s, dt_s = spec.hours * 3600.0, settings.dt_s
+    steps = UpdateSteps(seeker, dt_s, active)  # the node's step rules (esc_tuner_node.lockstep)
     windows, updates = [], []
     wall0 = time.monotonic()
-    t_k = 0.0
-    while t_k + dt_s <= end_s + TIME_EPS_S:
-        t_next = t_k + dt_s
-        rows = [window_row(r) for r in sim.run_until(t_next)]
+    schedule = RunSchedule(end_s, dt_s, dt_s)  # the node's sync points (fc_sim_node.schedule), one per update
+    while sim.now < end_s:
+        target = schedule.target()
+        rows = [window_row(r) for r in sim.run_until(target)]
         windows += rows
-        measured = interval_throughput(rows, t_k, t_next)
-        held = not measured.covers(dt_s)
-        y = math.nan if held else measured.rate_per_hour
-        if active and held:
-            seeker.hold(t_next)
-        elif active:
-            try:
-                apply(seeker.update(t_next, y))
-            except ValueError:  # the step would overflow: refused, the interval holds (as in the node)
-                seeker.hold(t_next)
-        nominal = seeker.nominal_throughput
-        updates.append({
-            "t": t_next, "update_index": len(updates) + 1, "active": active, "throughput": y,
-            "throughput_normalised": y / nominal if nominal else math.nan,
-            "parameters": {s.name: {**{f: getattr(s, f) for f in PARAM_FIELDS if f != "set_ok"},
-                                    "set_ok": active and not held}
-                           for s in seeker.states()},
-        })
-        t_k = t_next
-        if on_update is not None:
-            on_update(sim)
-        if progress is not None:
-            progress(t_k, end_s)
-    windows += [window_row(r) for r in sim.run_until(end_s)]
+        steps.offer(rows)
+        if schedule.reached(target).sync is None:
+            continue
+        schedule.synced()
+        while (step := steps.next()) is not None:
+            if step.applies:
+                apply(step.states)
+            nominal = seeker.nominal_throughput
+            set_ok = active and not step.hold_reason
+            updates.append({
+                "t": step.t, "update_index": step.index, "active": active, "throughput": step.y,
+                "throughput_normalised": step.y / nominal if nominal else math.nan,
+                "parameters": {s.name: {**{f: getattr(s, f) for f in PARAM_FIELDS if f != "set_ok"},
+                                        "set_ok": set_ok}
+                               for s in seeker.states()},
+            })
+            if on_update is not None:
+                on_update(sim)
+            if progress is not None:
+                progress(step.t, end_s)
     config = dataclasses.asdict(spec)
     config.update(wall_s=time.monotonic() - wall0, warmup_s=settings.warmup_s, mode="in-process",
                   plan_weights=alpha_beta,  # alpha and beta in use (from ``weights``)

@@ -43,18 +43,21 @@ the planner or the tuner stopped answering, or, with ``require_full_run``
 
 from __future__ import annotations
 
+import base64
 import dataclasses
 import json
 import math
 import os
 import sys
 import time
+from collections import deque
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
@@ -71,6 +74,7 @@ from fc_sim_node import checkpoint
 from fc_sim_node.config import BLOCK_CONFLICTS, INITIAL_FLOORS, MODEL_OPTIONS, PUTAWAY_NAMES
 from fc_sim_node.floor import FloorError, load_floor
 from fc_sim_node.floor_view import floor_markers
+from fc_sim_node.schedule import RunSchedule
 from fc_sim_node.simulation import ScenarioEvent, SimConfig, Simulation, WindowReport
 from fc_tunables import TUNABLES
 from msgs_schema.msg import EscState, StationState, StationStatus, Throughput
@@ -216,6 +220,7 @@ class SimNode(Node):
             now_s=self._sim_now, check_stop=self._check_stop)
         self._clock_pub = self.create_publisher(Clock, "/clock", 10)
         self._throughput_pub = self.create_publisher(Throughput, "/throughput", THROUGHPUT_QOS)
+        self._sent: deque[Throughput] = deque(maxlen=THROUGHPUT_QOS.depth)  # its history, for the checkpoint
         self._status_pub = self.create_publisher(StationStatus, "/station_status", 10)
         self._summary_pub = self.create_publisher(String, "/sim_summary", LATCHED_QOS)
         self._floor_pub = self.create_publisher(MarkerArray, "/floor_markers", 1)
@@ -237,8 +242,13 @@ class SimNode(Node):
         try:
             sim, state = checkpoint.load(path, floor, self._plan, {k: self._p[k] for k in self._RUN_KEYS})
             self._loop, self._planner.timeouts = dict(state["loop"]), int(state["planner_timeouts"])
+            sent = [deserialize_message(base64.b64decode(m), Throughput) for m in state.get("sent", [])]
         except (OSError, checkpoint.CheckpointError, KeyError, TypeError, ValueError) as err:
             raise StartupError(f"cannot resume from {path}: {err}") from err
+        # The windows the process this one replaces had published last, again: the history a
+        # late joiner (a respawned recorder that had not subscribed yet) would have got from it.
+        for msg in sent:
+            self._publish_window(msg)
         # The parameter follows the simulation (rho as the tuner last set it; no callback is registered yet).
         self.set_parameters([rclpy.parameter.Parameter("rho", value=sim.rho)])
         self._resumed = True
@@ -246,8 +256,9 @@ class SimNode(Node):
         return sim
 
     def _save_checkpoint(self, loop: dict) -> None:
+        sent = [base64.b64encode(serialize_message(m)).decode("ascii") for m in self._sent]
         checkpoint.save(self._p["checkpoint_file"], self.sim, {k: self._p[k] for k in self._RUN_KEYS},
-                        {"loop": loop, "planner_timeouts": self._planner.timeouts})
+                        {"loop": loop, "planner_timeouts": self._planner.timeouts, "sent": sent})
 
     def destroy_node(self) -> None:
         self._planner.destroy()
@@ -435,9 +446,14 @@ class SimNode(Node):
             self._check_stop()
             self._executor.spin_once(timeout_sec=min(left, 0.05))
 
+    def _publish_window(self, msg: Throughput) -> None:
+        """One window on /throughput, kept with the last ones for the checkpoint."""
+        self._throughput_pub.publish(msg)
+        self._sent.append(msg)
+
     def _publish_windows(self, reports: list[WindowReport]) -> None:
         for report in reports:
-            self._throughput_pub.publish(throughput_msg(report, self._run.run_id))
+            self._publish_window(throughput_msg(report, self._run.run_id))
         if reports:
             self._publish_status(reports[-1].t_end)
 
@@ -480,37 +496,29 @@ class SimNode(Node):
         self._publish_summary(run_t0)
 
     def _run_loop(self) -> None:
-        """Advance the simulation to ``duration_s``: clock, windows, floor view, sync points."""
+        """Advance the simulation to ``duration_s`` (fc_sim_node.schedule): clock,
+        windows, floor view, sync points."""
         p = self._p
-        end_s = p["duration_s"] if p["duration_s"] > 0 else math.inf
-        clock_period, sync_period = p["clock_period_s"], p["sync_period_s"]
-        view_period = p["floor_view_period_s"]
         syncs = p["lockstep"] or bool(p["checkpoint_file"])
-        next_clock = self._loop.get("next_clock", clock_period)
-        next_sync = self._loop.get("next_sync", sync_period)
-        next_view = self._loop.get("next_view", 0.0) if view_period > 0 else math.inf
+        schedule = RunSchedule(p["duration_s"] if p["duration_s"] > 0 else math.inf, p["clock_period_s"],
+                               p["sync_period_s"] if syncs else None, p["floor_view_period_s"] or None, self._loop)
         self._clock_pub.publish(Clock(clock=to_msg(self.sim.now)))
         next_spin_wall = 0.0
-        while self.context.ok() and self.sim.now < end_s:
+        while self.context.ok() and self.sim.now < schedule.end_s:
             self._check_stop()
-            target = min(next_clock, end_s)
-            if syncs:
-                target = min(target, next_sync)
+            target = schedule.target()
             self._pace(target)
             self._publish_windows(self.sim.run_until(target))
             self._clock_pub.publish(Clock(clock=to_msg(target)))
-            if target >= next_view - 1e-9:
+            due = schedule.reached(target)
+            if due.view:
                 self._publish_floor(target)
-                next_view += view_period
-            if target >= next_clock - 1e-9:
-                next_clock += clock_period
-            if syncs and target >= next_sync - 1e-9:
+            if due.sync is not None:
                 if p["checkpoint_file"]:  # before the tuner's update: a resumed run waits for it again
-                    self._save_checkpoint({"next_clock": next_clock, "next_sync": next_sync,
-                                           "next_view": next_view if view_period > 0 else None})
+                    self._save_checkpoint(schedule.to_dict())
                 if p["lockstep"]:
-                    self._wait_at_sync(next_sync)
-                next_sync += sync_period
+                    self._wait_at_sync(due.sync)
+                schedule.synced()
             if time.monotonic() >= next_spin_wall:  # serve parameter sets between ticks, 50 times a second
                 self._executor.spin_once(timeout_sec=0.0)
                 next_spin_wall = time.monotonic() + 0.02

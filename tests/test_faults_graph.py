@@ -4,6 +4,7 @@ stop early, freeze or share a domain, bad harness arguments. Each test runs
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -167,6 +168,41 @@ def test_respawn_gives_the_undisturbed_run_whichever_node_is_killed(tmp_path, un
     assert code == 0, err
     assert "respawning it" in err
     _same_run(run.summary(), undisturbed)
+
+
+# Each kill waits for the tuner to have saved the update at ``t_s`` (None: right after
+# the previous node's respawn, while the run is paused for it: the simulator waits for
+# a restarted simulator or recorder, and for the planner's plans).
+KILLS = [("planner_node.node", 600.0), ("fc_sim_node.node", 900.0), ("esc_tuner_node.node", None),
+         ("fc_bag.recorder", 1200.0), ("planner_node.node", None), ("fc_sim_node.node", 1500.0),
+         ("esc_tuner_node.node", None)]
+
+
+def _respawned(run: Run, module: str, old: int, timeout_s: float = 60.0) -> int:
+    """The pid of ``module``'s process once it is another than ``old``."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        with contextlib.suppress(ValueError):  # none, or the old one and the new one for a moment
+            if (pid := run.node_pid(module)) != old:
+                return pid
+        assert time.monotonic() < deadline and run.proc.poll() is None, f"{module} was not respawned"
+        time.sleep(0.05)
+
+
+def test_every_node_killed_in_turn_some_twice_gives_the_undisturbed_run(tmp_path, undisturbed):
+    run = Run(tmp_path / "run", *RESPAWN_ARGS, "--respawn")
+    for module, t_s in KILLS:
+        if t_s is not None:
+            run.wait_until_under_way(t_s=t_s)
+        pid = run.node_pid(module)
+        os.kill(pid, signal.SIGKILL)
+        _respawned(run, module, pid)
+    code, _, err = run.finish()
+    assert code == 0, err
+    assert err.count("respawning it") == len(KILLS)
+    summary = run.summary()
+    assert all(u["throughput"] is not None for u in summary["esc_updates"]), "every update kept its throughput"
+    _same_run(summary, undisturbed)
 
 
 def test_a_respawned_recorder_continues_the_bag_and_misses_nothing(tmp_path, undisturbed):

@@ -22,7 +22,7 @@ from test_esc_node import Floor, _drain, _tuner
 
 from esc_tuner_node.esc import EscSettings, ExtremumSeeker, TunedParameter
 from esc_tuner_node.intake import RATE_MARGIN, WindowIntake
-from esc_tuner_node.node import MAX_HELD_REPLAY
+from esc_tuner_node.lockstep import MAX_HELD_REPLAY
 from fc_sim_node.floor import MAX_BLOCKS, MAX_FLOOR_CELLS, FloorError, build_floor, load_floor
 
 pytestmark = pytest.mark.faults
