@@ -195,8 +195,8 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
     planner alpha and beta of ``--weights`` (:func:`planner_params`). Raises
     ValueError when an initial value lies outside its tuned range, for a
     bad ``--esc``/``--sim`` name or value, or a planner weight out of range."""
-    from esc_tuner_node.node import PARAMS as ESC_PARAMS
-    from esc_tuner_node.node import tuned_specs
+    from esc_tuner_node.params import PARAMS as ESC_PARAMS
+    from esc_tuner_node.params import tuned_specs
     from esc_tuner_node.tuned import builtin_parameters, default_initial
     from fc_sim_node.node import PARAMS as SIM_PARAMS
 

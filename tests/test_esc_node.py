@@ -301,3 +301,21 @@ def test_recenter_is_refused_for_a_tuner_without_a_centre(tmp_path):
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2
     assert "manual_override recenter needs a tuner with a centre (esc, spsa), not 'bandit'" in out
+
+
+def test_an_initial_value_its_node_rejects_stops_the_tuner_before_it_listens(floor, tmp_path):
+    proc = _tuner(tmp_path / "esc.json", {"gamma.initial": "18.0"})  # the stand-in takes at most 15
+    floor.spin_until(lambda: proc.poll() is not None, timeout_s=60.0)  # the stand-in answers meanwhile
+    out, _ = proc.communicate(timeout=10)
+    assert proc.returncode == 2
+    assert "esc_tuner_node: setting stand_in/gamma failed: too high" in out
+    assert floor.gamma() == 0.0 and not floor.states
+
+
+def test_a_node_that_never_comes_stops_the_tuner_naming_its_service(tmp_path):
+    t0 = time.monotonic()
+    proc = _tuner(tmp_path / "esc.json", {"gamma.node": "nobody", "set_timeout_s": "1.0"})
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert "esc_tuner_node: setting nobody/gamma failed: /nobody/set_parameters is not available" in out
+    assert time.monotonic() - t0 < 30

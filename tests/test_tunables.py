@@ -8,8 +8,8 @@ import pytest
 import yaml
 from helpers.floors import GOOD
 
-from esc_tuner_node.node import PARAMS as ESC_PARAMS
-from esc_tuner_node.node import tuned_specs
+from esc_tuner_node.params import PARAMS as ESC_PARAMS
+from esc_tuner_node.params import tuned_specs
 from esc_tuner_node.tuned import DEFAULT_TUNED, builtin_parameters, builtin_ranges
 from fc_harness import inprocess
 from fc_harness import run as fc_run

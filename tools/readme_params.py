@@ -22,7 +22,7 @@ import re
 import sys
 from pathlib import Path
 
-from esc_tuner_node import node as tuner
+from esc_tuner_node import params as tuner
 from fc_ros.params import ParamSpec
 from fc_sim_node import node as sim
 from planner_node import node as planner

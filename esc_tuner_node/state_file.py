@@ -1,0 +1,30 @@
+"""The tuner's state file: the tuner's state (:meth:`Tuner.to_dict`) and the
+last /esc/state it published (:func:`esc_tuner_node.lockstep.step_record`),
+which a restarted tuner publishes again. Pure Python, no ROS."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from esc_tuner_node.lockstep import step_from_record
+from esc_tuner_node.tuners import Tuner, tuner_from_dict
+from fc_bag.fsio import write_atomic
+
+
+def load(path: str | Path, method: str, tuned: list[str]) -> tuple[Tuner, dict | None]:
+    """The tuner saved in ``path`` by ``method`` for ``tuned``, and its last
+    published step's record (None in a file without one). OSError for a file
+    that cannot be read, ValueError for one that is not such a state."""
+    saved = json.loads(Path(path).read_text())
+    published = saved.pop("published", None) if isinstance(saved, dict) else None
+    tuner = tuner_from_dict(saved, method, tuned)
+    if published is not None:
+        step_from_record(published, len(tuner.params))  # checked now: a restart publishes it
+    return tuner, published
+
+
+def save(path: str | Path, tuner: Tuner, published: dict | None) -> None:
+    """Write the state atomically; ``fc_bag.fsio.WriteError`` when it cannot
+    be written (a full disk), the previous file then unchanged."""
+    write_atomic(path, json.dumps({**tuner.to_dict(), "published": published}))
