@@ -198,7 +198,7 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
     from esc_tuner_node.params import PARAMS as ESC_PARAMS
     from esc_tuner_node.params import tuned_specs
     from esc_tuner_node.tuned import builtin_parameters, default_initial
-    from fc_sim_node.node import PARAMS as SIM_PARAMS
+    from fc_sim_node.params import PARAMS as SIM_PARAMS
 
     tuned = [t for t in args.tuned.split(",") if t]
     ranges, capacity = map_facts(args.map)
@@ -546,8 +546,8 @@ def write_aged_floor(config: dict) -> None:
     from fc_digout.plan import CostWeights
     from fc_sim_node import checkpoint
     from fc_sim_node.floor import load_floor
-    from fc_sim_node.node import PARAMS as SIM_PARAMS
-    from fc_sim_node.node import aged_floor_settings, scenario_events
+    from fc_sim_node.params import PARAMS as SIM_PARAMS
+    from fc_sim_node.params import aged_floor_settings, scenario_events
     from fc_sim_node.simulation import Simulation
     from planner_node.search import plan_digout
 

@@ -66,84 +66,18 @@ from fc_bag.fsio import WriteError
 from fc_digout.client import PlannerClient
 from fc_digout.plan import DigoutRequest, Plan, PlannerUnavailable
 from fc_ros.launch import StartupError, run_node
-from fc_ros.params import ParamSpec, declare, tunable_spec, values
+from fc_ros.params import declare, values
 from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
 from fc_ros.run_id import RunFilter
 from fc_ros.time import to_msg, to_s
 from fc_sim_node import checkpoint
-from fc_sim_node.config import BLOCK_CONFLICTS, INITIAL_FLOORS, MODEL_OPTIONS, PUTAWAY_NAMES
 from fc_sim_node.floor import FloorError, load_floor
-from fc_sim_node.floor_view import floor_markers
+from fc_sim_node.messages import floor_msg, station_status_msg, throughput_msg
+from fc_sim_node.params import AGED_FLOOR_KEYS, PARAMS, aged_floor_settings, scenario_events
 from fc_sim_node.schedule import RunSchedule
-from fc_sim_node.simulation import ScenarioEvent, SimConfig, Simulation, WindowReport
+from fc_sim_node.simulation import SimConfig, Simulation, WindowReport
 from fc_tunables import TUNABLES
-from msgs_schema.msg import EscState, StationState, StationStatus, Throughput
-
-PARAMS = (
-    ParamSpec("map", "MAP1", "Map name (MAP1, MAP2, MAP1_N1) or path to a map YAML", read_only=True),
-    ParamSpec("robots", 300, "Number of robots", 1, 100_000, read_only=True),
-    ParamSpec("seed", 1, "Random seed of the run", 0, 2**31 - 1, read_only=True),
-    ParamSpec("duration_s", 28_800.0, "Sim seconds to run; 0 runs until stopped", 0.0, 1e8, read_only=True),
-    tunable_spec(TUNABLES["rho"]),
-    ParamSpec("real_time_factor", 1.0, "Sim seconds per wall second; 0 runs as fast as possible", 0.0, 1e6),
-    ParamSpec("lockstep", False, "Hold sim time at each sync point until /esc/state for it arrives", read_only=True),
-    ParamSpec("sync_period_s", 300.0, "Sim seconds between lockstep sync points", 1.0, 86_400.0, read_only=True),
-    ParamSpec("sync_timeout_s", 60.0, "Wall seconds to wait at a sync point before stopping with an error",
-              0.1, 86_400.0),
-    ParamSpec("window_s", 60.0, "Sim seconds per throughput window", 1.0, 3600.0, read_only=True),
-    ParamSpec("clock_period_s", 1.0, "Sim seconds between /clock messages", 0.01, 3600.0, read_only=True),
-    ParamSpec("planner_service", "/plan_digout", "PlanDigout service to ask for digouts", read_only=True),
-    ParamSpec("planner_timeout_s", 10.0, "Wall seconds to wait for a plan before asking again", 0.1, 3600.0),
-    ParamSpec("planner_outage_s", 120.0, "Wall seconds without a plan after which the run stops", 0.1, 86_400.0),
-    ParamSpec("checkpoint_file", "", "File to save the simulation to at each sync point, and resume from",
-              read_only=True),
-    ParamSpec("startup_timeout_s", 60.0, "Wall seconds to wait for the planner and the subscribers at start",
-              0.1, 86_400.0, read_only=True),
-    ParamSpec("run_id", "", "Run id stamped on /throughput; /esc/state of another run id is ignored "
-              "('': stamps none, takes any)", read_only=True),
-    ParamSpec("hold", False, "Lockstep: hold sim time at the next sync point while true (fc-run sets it "
-              "while a respawned recorder subscribes)"),
-    ParamSpec("wait_for_subscribers", 0, "Start once /throughput has this many subscribers", 0, 100, read_only=True),
-    ParamSpec("logout_fraction", 0.0, "Fraction of stations that log off (RQ4); 0 = none", 0.0, 1.0, read_only=True),
-    ParamSpec("logout_time_s", -1.0, "When they log off; < 0 draws it uniformly in 150-250 min", -1.0, 1e8,
-              read_only=True),
-    ParamSpec("login_time_s", -1.0, "When they log back on; < 0 never", -1.0, 1e8, read_only=True),
-    ParamSpec("floor_view_period_s", 0.0, "Sim seconds between /floor_markers messages; 0 = off",
-              0.0, 86_400.0, read_only=True),
-    ParamSpec("unladen_in_lanes", True, "Model: unladen robots drive between blocks through the lanes",
-              read_only=True),
-    ParamSpec("shuffle_helpers", True, "Model: a helper robot does a shuffled put-away's shifts", read_only=True),
-    ParamSpec("zipf_s", 0.5, "Model: skew of pod demand (Zipf exponent over pod popularity)", 0.0, 5.0,
-              read_only=True),
-    ParamSpec("putaway", SimConfig.putaway, "Model: where put-away lowers a pod: edge cell, deepest reachable "
-              "cell, or by popularity (fast movers near the edge)", read_only=True, choices=PUTAWAY_NAMES),
-    ParamSpec("block_conflicts", SimConfig.block_conflicts, "Model: a plan and put-aways share a block where "
-              "their cells do not meet (cells), or keep out of each other's block (block)", read_only=True,
-              choices=BLOCK_CONFLICTS),
-    ParamSpec("aging_s", 0.0, "Model: sim seconds the floor has worked at the run's settings before t = 0 (the "
-              "run goes on from the floor, fleet and requests that work left). Without aged_floor_file the node "
-              "ages it at start-up, asking the planner, before it answers its services; fc-run ages it ahead "
-              "(4 h unless --sim aging_s)", 0.0, 1e6, read_only=True),
-    ParamSpec("aged_floor_file", "", "The run's start, aged aging_s ahead at this run's settings (a checkpoint "
-              "file; fc-run writes it); '' = none", read_only=True),
-    ParamSpec("require_full_run", False, "A run a signal stops before duration_s exits 3, an error (fc-run sets "
-              "it); false: it exits 0 with the summary of what it ran", read_only=True),
-    ParamSpec("initial_floor", SimConfig.initial_floor, "Model: pods at start stand as the put-away policy "
-              "stows them (stowed) or at random cells (random)", read_only=True, choices=INITIAL_FLOORS),
-)
-
-
-AGED_FLOOR_KEYS = ("map", "robots", "seed", "window_s", "logout_fraction", "logout_time_s", "login_time_s",
-                   *MODEL_OPTIONS)
-"""The simulator parameters an aged floor file must have been aged at (not
-rho: it was the run's initial rho, and a respawned simulator is started
-with the value the tuner set since)."""
-
-
-def aged_floor_settings(p: dict) -> dict:
-    """The settings an aged floor for parameters ``p`` is aged at (``AGED_FLOOR_KEYS``)."""
-    return {k: p[k] for k in AGED_FLOOR_KEYS}
-
+from msgs_schema.msg import EscState, StationStatus, Throughput
 
 CLOCK_HOLD_S = 0.5
 """Wall seconds between /clock messages while sim time holds at a sync point."""
@@ -157,38 +91,6 @@ class RunError(Exception):
 
 class Stopped(Exception):
     """A stop signal came: the run ends where it is (:meth:`SimNode.request_stop`)."""
-
-
-def throughput_msg(r: WindowReport, run_id: str = "") -> Throughput:
-    return Throughput(
-        run_id=run_id,
-        window_start=to_msg(r.t_start),
-        window_end=to_msg(r.t_end),
-        completed=r.completed,
-        rate_per_hour=float(r.rate_per_hour),
-        station_ids=list(r.station_ids),
-        station_completed=[int(c) for c in r.station_completed],
-        rho=float(r.rho),
-        queue_limit=int(r.queue_limit),
-        mean_retrieval_time_s=float(r.mean_retrieval_time_s),
-        digs_per_retrieval=float(r.digs_per_retrieval),
-        slides_per_retrieval=float(r.slides_per_retrieval),
-        station_utilisation=float(r.station_utilisation),
-        lane_occupancy=float(r.lane_occupancy),
-        robot_state_names=list(r.robot_state_names),
-        robot_state_counts=[int(c) for c in r.robot_state_counts],
-    )
-
-
-def scenario_events(p: dict) -> list[ScenarioEvent]:
-    """Station logout/login events from the node's parameters."""
-    if p["logout_fraction"] <= 0.0:
-        return []
-    t_out = p["logout_time_s"]
-    events = [ScenarioEvent("logout", p["logout_fraction"], t_out if t_out >= 0 else None)]
-    if p["login_time_s"] >= 0:
-        events.append(ScenarioEvent("login", 1.0, p["login_time_s"]))
-    return events
 
 
 class SimNode(Node):
@@ -458,26 +360,10 @@ class SimNode(Node):
             self._publish_status(reports[-1].t_end)
 
     def _publish_status(self, t_s: float) -> None:
-        msg = StationStatus()
-        msg.header.stamp = to_msg(t_s)
-        msg.stations = [
-            StationState(id=s.id, online=s.online, queue_limit=s.queue_limit, requests_queued=s.requests_queued,
-                         robots_waiting=s.robots_waiting, served=s.served, utilisation=float(s.utilisation))
-            for s in self.sim.station_states()
-        ]
-        self._status_pub.publish(msg)
+        self._status_pub.publish(station_status_msg(t_s, self.sim.station_states()))
 
     def _publish_floor(self, t_s: float) -> None:
-        """The floor as markers, positions in metres."""
-        m = self.sim.floor.cell_m
-        snap = self.sim.floor_snapshot()
-        scaled = {
-            "blocks": [(x * m, y * m, w * m, h * m) for x, y, w, h in snap["blocks"]],
-            "pods": [(x * m, y * m) for x, y in snap["pods"]],
-            "robots": [(x * m, y * m, laden) for x, y, laden in snap["robots"]],
-            "stations": [(x * m, y * m, online) for x, y, online in snap["stations"]],
-        }
-        self._floor_pub.publish(floor_markers(scaled, to_msg(t_s)))
+        self._floor_pub.publish(floor_msg(self.sim, t_s))
 
     def run(self) -> None:
         """Run to ``duration_s`` (or until a stop signal), then publish the summary."""

@@ -65,7 +65,7 @@ def test_the_simulator_starts_from_the_floor_fc_run_aged(esc_run):
     from fc_digout.plan import CostWeights
     from fc_sim_node import checkpoint
     from fc_sim_node.floor import load_floor
-    from fc_sim_node.node import PARAMS, aged_floor_settings
+    from fc_sim_node.params import PARAMS, aged_floor_settings
     from fc_sim_node.simulation import SimConfig, Simulation
     from planner_node.search import plan_digout
 

@@ -15,7 +15,7 @@ from fc_harness import inprocess
 from fc_harness import run as fc_run
 from fc_harness.inprocess import RunSpec
 from fc_sim_node.floor import FloorError, build_floor
-from fc_sim_node.node import PARAMS as SIM_PARAMS
+from fc_sim_node.params import PARAMS as SIM_PARAMS
 from fc_sim_node.simulation import SimConfig, Simulation
 from fc_tunables import TUNABLES, Tunable
 from planner_node.node import PARAMS as PLANNER_PARAMS

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from esc_tuner_node import params as tuner
 from fc_ros.params import ParamSpec
-from fc_sim_node import node as sim
+from fc_sim_node import params as sim
 from planner_node import node as planner
 
 BLOCK = re.compile(r"(<!-- params: (\S+) -->\n)(.*?)(<!-- /params -->)", re.S)
