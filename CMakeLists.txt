@@ -6,7 +6,7 @@ add_subdirectory(msgs_schema)
 # venv prefix is on AMENT_PREFIX_PATH: a package marker, package.xml, and an
 # executable in lib/<pkg>/ that runs the node's main() with this interpreter.
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
-foreach(_pkg fc_sim_node planner_node esc_tuner_node)
+foreach(_pkg fc_sim_node planner_node esc_tuner_node fc_foxglove)
   file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/marker/${_pkg}" "")
   install(FILES "${CMAKE_CURRENT_BINARY_DIR}/marker/${_pkg}"
     DESTINATION share/ament_index/resource_index/packages)

@@ -29,6 +29,7 @@ import signal
 import sys
 import time
 import uuid
+from importlib import resources
 from pathlib import Path
 
 from esc_tuner_node.tuned import DEFAULT_TUNED
@@ -81,6 +82,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--logout-time-s", type=float, default=-1.0, help="RQ4: when; < 0 draws 150-250 min")
     ap.add_argument("--floor-view-s", type=float, default=120.0,
                     help="sim seconds between /floor_markers (Foxglove floor view); 0 = off")
+    ap.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None, metavar="PORT",
+                    help="serve the live graph to Foxglove (fc_foxglove: ws://127.0.0.1:PORT, 8765 alone); "
+                         "its layout is fc_foxglove/layout.json")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: random 1-200)")
     ap.add_argument("--esc", action="append", default=[], metavar="NAME=VALUE",
                     help="extra esc_tuner_node parameter, e.g. --esc gain=0.001 (repeatable)")
@@ -99,6 +103,8 @@ def parse_args(argv=None) -> argparse.Namespace:
         ap.error("--hours and --robots must be positive")
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         ap.error("--domain-id must be in 0..232")
+    if args.foxglove is not None and not 1 <= args.foxglove <= 65535:
+        ap.error("--foxglove: the port must be in 1..65535")
     args.respawn = [n for n in args.respawn.split(",") if n]
     if unknown := sorted(set(args.respawn) - set(RESPAWNABLE)):
         ap.error(f"--respawn: no node {', '.join(unknown)} (nodes: {', '.join(RESPAWNABLE)})")
@@ -256,6 +262,8 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
         NodeProcess("fc_sim_node", "fc_sim_node.node", sim_params),
         NodeProcess("esc_tuner_node", "esc_tuner_node.node", esc_params),
     ]
+    if args.foxglove is not None:
+        nodes.append(NodeProcess("fc_foxglove", "fc_foxglove.node", {"port": args.foxglove}))
     config = {"run_id": run_id, "policy": args.policy, "map": args.map, "robots": args.robots, "hours": args.hours,
               "seed": args.seed, "rho0": args.rho, "gamma0": gamma0, "tuned": tuned, "rtf": args.rtf,
               "weights": args.weights, "plan_weights": {k: planner[k] for k in ("alpha", "beta")},
@@ -579,6 +587,9 @@ def _main(argv) -> int:
     out.mkdir(parents=True, exist_ok=True)
     print(f"fc-run: {args.policy} policy on {args.map} with {args.robots} robots for {args.hours:g} sim h "
           f"(ROS_DOMAIN_ID={graph.env['ROS_DOMAIN_ID']}); logs in {out / 'logs'}", flush=True)
+    if args.foxglove is not None:
+        layout = resources.files("fc_foxglove").joinpath("layout.json")
+        print(f"fc-run: Foxglove: open ws://127.0.0.1:{args.foxglove} (layout: {layout})", flush=True)
     t0 = time.monotonic()
     if config["sim"].get("aged_floor_file"):
         aging_h = config["sim"]["aging_s"] / 3600.0

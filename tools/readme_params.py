@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 
 from esc_tuner_node import params as tuner
+from fc_foxglove import node as foxglove
 from fc_ros.params import ParamSpec
 from fc_sim_node import params as sim
 from planner_node import node as planner
@@ -34,7 +35,8 @@ def declared() -> dict[str, tuple[ParamSpec, ...]]:
     """Each node's declared parameters, in declaration order."""
     tuned = next(s.default for s in tuner.PARAMS if s.name == "tuned")
     per_param = tuple(s for name in tuned for s in tuner.tuned_specs(name, len(tuned)))
-    return {"planner_node": planner.PARAMS, "fc_sim_node": sim.PARAMS, "esc_tuner_node": tuner.PARAMS + per_param}
+    return {"planner_node": planner.PARAMS, "fc_sim_node": sim.PARAMS, "esc_tuner_node": tuner.PARAMS + per_param,
+            "fc_foxglove": foxglove.PARAMS}
 
 
 def _literal(value) -> str:

@@ -1,0 +1,238 @@
+"""ROS 2 node ``fc_foxglove``: the live graph in Foxglove, through foxglove-sdk's
+WebSocket server (protocol ``foxglove.sdk.v1``).
+
+Every topic of the graph with one type becomes a channel: encoding ``cdr``,
+schema ``ros2msg`` (the message definition as rosbag2 stores it,
+:func:`fc_bag.schema.message_definition`). Messages are taken serialized and
+forwarded as they are, never decoded or re-serialised; their log time is sim
+time (the last ``/clock``), which is also broadcast as the server's time.
+The graph is looked at every ``discovery_period_s`` (wall) for new topics.
+
+Parameters: Foxglove's Parameters panel sees the parameters of the nodes in
+``parameter_nodes`` as ``/<node>.<name>``. A set goes to the node's
+``set_parameters`` service, as ``ros2 param set`` does; one the node refuses
+keeps its value and comes back as an error status with the node's reason.
+
+Safety: the server binds to ``host`` (127.0.0.1 unless told otherwise). The
+SDK refuses malformed client messages and unknown channel ids, and drops a
+slow client's oldest messages (``message_backlog_size``) rather than slowing
+anything: the bridge only ever hands it bytes.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+import threading
+from collections.abc import Sequence
+
+import foxglove
+from foxglove.websocket import Capability, Client, ServerListener, StatusLevel
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterEvent, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+from rclpy.node import Node
+from rclpy.qos import qos_profile_parameter_events
+from rosgraph_msgs.msg import Clock
+
+from fc_bag.recorder import request_qos
+from fc_bag.ros_glue import import_type
+from fc_bag.schema import SchemaNotFoundError, message_definition
+from fc_ros.launch import run_node
+from fc_ros.params import ParamSpec, declare, values
+from fc_ros.time import to_s
+
+PARAMS = (
+    ParamSpec("host", "127.0.0.1", "Address the WebSocket server binds to (0.0.0.0: every interface)",
+              read_only=True),
+    ParamSpec("port", 8765, "Port of the WebSocket server (0: any free one, logged)", 0, 65535, read_only=True),
+    ParamSpec("discovery_period_s", 0.5, "Wall seconds between looks at the graph for new topics", 0.05, 60.0,
+              read_only=True),
+    ParamSpec("parameter_nodes", ["planner_node", "fc_sim_node", "esc_tuner_node"],
+              "Nodes whose parameters the Parameters panel shows and sets", read_only=True),
+    ParamSpec("set_timeout_s", 5.0, "Wall seconds to wait for a node to answer a set from Foxglove", 0.1, 60.0),
+)
+
+_NATIVE = {ParameterType.PARAMETER_BOOL: "bool_value", ParameterType.PARAMETER_INTEGER: "integer_value",
+           ParameterType.PARAMETER_DOUBLE: "double_value", ParameterType.PARAMETER_STRING: "string_value",
+           ParameterType.PARAMETER_BOOL_ARRAY: "bool_array_value",
+           ParameterType.PARAMETER_INTEGER_ARRAY: "integer_array_value",
+           ParameterType.PARAMETER_DOUBLE_ARRAY: "double_array_value",
+           ParameterType.PARAMETER_STRING_ARRAY: "string_array_value"}
+
+
+def to_foxglove(name: str, value: ParameterValue) -> foxglove.Parameter:
+    """A ROS parameter value as a Foxglove parameter (floats typed as such)."""
+    field = _NATIVE.get(value.type)
+    if field is None:
+        return foxglove.Parameter(name)
+    native = getattr(value, field)
+    native = list(native) if isinstance(native, (list, tuple)) or hasattr(native, "tolist") else native
+    if value.type == ParameterType.PARAMETER_DOUBLE:
+        return foxglove.Parameter(name, value=float(native), type=foxglove.ParameterType.Float64)
+    if value.type == ParameterType.PARAMETER_DOUBLE_ARRAY:
+        return foxglove.Parameter(name, value=[float(v) for v in native], type=foxglove.ParameterType.Float64Array)
+    return foxglove.Parameter(name, value=native)
+
+
+def to_ros(kind: int, native: object) -> ParameterValue | None:
+    """A value from Foxglove as a ROS value of the parameter's type ``kind``; None when it does not fit."""
+    field = _NATIVE.get(kind)
+    if field is None:
+        return None
+    scalar = kind in (ParameterType.PARAMETER_BOOL, ParameterType.PARAMETER_INTEGER,
+                      ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_STRING)
+    if scalar and isinstance(native, (list, dict)) or not scalar and not isinstance(native, list):
+        return None
+    try:
+        if kind == ParameterType.PARAMETER_DOUBLE and isinstance(native, (int, float)) \
+                and not isinstance(native, bool):
+            native = float(native)
+        return ParameterValue(type=kind, **{field: native})
+    except (TypeError, ValueError, AssertionError):
+        return None
+
+
+class FoxgloveBridge(Node, ServerListener):
+    """Serves the graph's topics and the parameters of ``parameter_nodes``."""
+
+    def __init__(self, **kwargs):
+        Node.__init__(self, "fc_foxglove", **kwargs)
+        declare(self, PARAMS)
+        p = values(self, PARAMS)
+        self._p = p
+        self._channels: dict[str, foxglove.Channel | None] = {}
+        self._taps: dict[str, object] = {}
+        self._sim_ns = 0
+        self._values: dict[str, tuple[str, str, ParameterValue]] = {}  # "/node.name" -> (node, name, value)
+        self._values_lock = threading.Lock()
+        nodes = list(dict.fromkeys(p["parameter_nodes"]))
+        self._getters = {n: self.create_client(GetParameters, f"/{n}/get_parameters") for n in nodes}
+        self._listers = {n: self.create_client(ListParameters, f"/{n}/list_parameters") for n in nodes}
+        self._setters = {n: self.create_client(SetParameters, f"/{n}/set_parameters") for n in nodes}
+        self._listed: set[str] = set()
+        self.server = foxglove.start_server(
+            name="fc_foxglove", host=p["host"], port=p["port"], server_listener=self,
+            capabilities=[Capability.Time, Capability.Parameters], supported_encodings=["cdr"])
+        self.get_logger().info(f"Foxglove: ws://{p['host']}:{self.server.port} (protocol foxglove.sdk.v1)")
+        self.create_subscription(Clock, "/clock", self._on_clock, 10)
+        self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
+                                 qos_profile_parameter_events)
+        self.create_timer(p["discovery_period_s"], self._discover)
+
+    def destroy_node(self) -> None:
+        self.server.stop()
+        super().destroy_node()
+
+    # --- topics ----------------------------------------------------------------
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic not in self._channels and len(types) == 1:
+                self._open(topic, types[0])
+        for node in set(self._listers) - self._listed:
+            if self._listers[node].service_is_ready():
+                self._listed.add(node)
+                self._listers[node].call_async(ListParameters.Request()).add_done_callback(
+                    functools.partial(self._on_listed, node))
+
+    def _open(self, topic: str, type_name: str) -> None:
+        offered = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
+        if not offered:
+            return  # looked at again once a publisher shows: its QoS (a history for late joiners) is needed
+        try:
+            msg_type = import_type(type_name)
+            schema = foxglove.Schema(name=type_name, encoding="ros2msg",
+                                     data=message_definition(type_name).encode())
+        except (ImportError, AttributeError, ValueError, SchemaNotFoundError) as err:
+            self.get_logger().warning(f"not serving {topic}: {err}")
+            self._channels[topic] = None
+            return
+        channel = foxglove.Channel(topic, schema=schema, message_encoding="cdr")
+        self._channels[topic] = channel
+        self._taps[topic] = self.create_subscription(
+            msg_type, topic, functools.partial(self._forward, channel), request_qos(topic, offered), raw=True)
+
+    def _forward(self, channel: foxglove.Channel, data: bytes) -> None:
+        channel.log(data, log_time=self._sim_ns)
+
+    def _on_clock(self, msg: Clock) -> None:
+        self._sim_ns = round(to_s(msg.clock) * 1e9)
+        self.server.broadcast_time(self._sim_ns)
+
+    # --- parameters --------------------------------------------------------------
+    def _on_listed(self, node: str, future) -> None:
+        names = list(future.result().result.names) if future.result() else []
+        req = GetParameters.Request(names=names)
+        self._getters[node].call_async(req).add_done_callback(functools.partial(self._on_got, node, names))
+
+    def _on_got(self, node: str, names: list[str], future) -> None:
+        if future.result() is None:
+            return
+        with self._values_lock:
+            for name, value in zip(names, future.result().values):
+                self._values[f"/{node}.{name}"] = (node, name, value)
+
+    def _on_parameter_event(self, event: ParameterEvent) -> None:
+        node = event.node.lstrip("/")
+        changed = []
+        with self._values_lock:
+            for param in [*event.new_parameters, *event.changed_parameters]:
+                key = f"/{node}.{param.name}"
+                if key in self._values or node in self._setters:
+                    self._values[key] = (node, param.name, param.value)
+                    changed.append(to_foxglove(key, param.value))
+        if changed:
+            self.server.publish_parameter_values(changed)
+
+    def on_get_parameters(self, client: Client, param_names: list[str],
+                          request_id: str | None = None) -> list[foxglove.Parameter]:
+        with self._values_lock:
+            keys = param_names or sorted(self._values)
+            return [to_foxglove(k, self._values[k][2]) for k in keys if k in self._values]
+
+    def on_set_parameters(self, client: Client, parameters: list[foxglove.Parameter],
+                          request_id: str | None = None) -> list[foxglove.Parameter]:
+        """Each set through its node's service (the SDK's thread waits; the node spins
+        elsewhere); a refused or unanswered one keeps its value and is reported as an
+        error status with the node's reason."""
+        for param in parameters:
+            reason = self._set_one(param)
+            if reason:
+                self.server.publish_status(f"{param.name}: {reason}", StatusLevel.Error, id=request_id)
+        return self.on_get_parameters(client, [p.name for p in parameters], request_id)
+
+    def _set_one(self, param: foxglove.Parameter) -> str:
+        with self._values_lock:
+            known = self._values.get(param.name)
+        if known is None:
+            return "no such parameter"
+        node, name, old = known
+        value = to_ros(old.type, _native(param))
+        if value is None:
+            return f"value {_native(param)!r} does not fit the parameter's type"
+        done = threading.Event()
+        request = SetParameters.Request(parameters=[ParameterMsg(name=name, value=value)])
+        future = self._setters[node].call_async(request)
+        future.add_done_callback(lambda _f: done.set())
+        if not done.wait(self._p["set_timeout_s"]):
+            self._setters[node].remove_pending_request(future)
+            return f"/{node}/set_parameters did not answer within {self._p['set_timeout_s']:g} s"
+        (result,) = future.result().results
+        if result.successful:
+            with self._values_lock:
+                self._values[param.name] = (node, name, value)
+            return ""
+        return result.reason or "refused"
+
+
+def _native(param: foxglove.Parameter) -> object:
+    """A Foxglove parameter's value as a plain Python value."""
+    return param.get_value()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run_node("fc_foxglove", FoxgloveBridge, args=args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
