@@ -53,6 +53,7 @@ bench: $(STAMP)
 	$(PY) bench/bench_graph.py
 	$(PY) bench/bench_esc_dither.py
 	$(PY) bench/bench_param_client.py
+	$(PY) bench/bench_foxglove.py
 	$(PY) bench/bench_runner.py --subset 12 --hours 1
 
 clean:
