@@ -18,26 +18,68 @@ import collections
 import functools
 import math
 import time
-from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING, NamedTuple
+from collections.abc import Callable, Sequence, Sized
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 from fc_digout.plan import FREE, Action, ActionType, DigoutRequest, Plan, PlannerUnavailable, PlanStatus, direct_lift
 from fc_sim_node.events import EventKind
-from fc_sim_node.fleet import AWAITING_CELL, NO_POD, RobotState, StationGoal
-from fc_sim_node.storage import NOT_STORED
+from fc_sim_node.fleet import AWAITING_CELL, NO_POD, NOT_STORED, RobotState, StationGoal
 
 if TYPE_CHECKING:
     from fc_sim_node.events import EventQueue
     from fc_sim_node.fleet import Fleet
     from fc_sim_node.floor import Floor
     from fc_sim_node.kinematics import Kinematics
-    from fc_sim_node.lanes import Lanes
     from fc_sim_node.metrics import Metrics
     from fc_sim_node.request import Request
-    from fc_sim_node.stations import Stations
-    from fc_sim_node.storage import Storage
 
 Planner = Callable[[DigoutRequest], Plan]
+
+
+class LanesPeer(Protocol):
+    """What a plan's crew asks of the lanes (fc_sim_node.lanes)."""
+
+    def leave_block(self, r: int, block: int, cell: int) -> None: ...
+
+    def send_unladen(self, r: int, node: int, xy: tuple[float, float],
+                     on_arrival: Callable[[int, float], None]) -> None: ...
+
+
+class StationsPeer(Protocol):
+    """The stations' pending requests, which the dispatcher takes (fc_sim_node.stations)."""
+
+    pending: list[Request]
+    pending_by_pod: dict[int, Request]
+
+    def unpend(self, req: Request) -> None: ...
+
+
+class StoragePeer(Protocol):
+    """The blocks' state a plan reads and changes, and the put-aways it starts (fc_sim_node.storage)."""
+
+    occ: list[list[int]]
+    pod_block: list[int]
+    pod_cell: list[int]
+    pod_requested: list[bool]
+    locked: list[bool]
+    inbound: list[int]
+    awaiting_inbound: list[set[int]]
+    retry_at: list[float]
+    reserved: list[set[int]]
+    busy: list[frozenset[int]]
+    reach: list[list[int] | None]
+    demand: list[int]
+    home_node: list[int]
+    cell_conflicts: bool
+
+    @property
+    def waiting(self) -> Sized: ...
+
+    def draw_pod(self) -> int: ...
+
+    def put_away(self, r: int, from_node: int, from_block: int | None = None, from_cell: int | None = None) -> None: ...
+
+    def retry_waiting(self) -> None: ...
 
 LIFT, SLIDE, LOWER, DIG = ActionType.LIFT, ActionType.SLIDE, ActionType.LOWER, ActionType.DIG
 _STEP, _RETRY = EventKind.STEP, EventKind.RETRY
@@ -255,7 +297,7 @@ class Digouts:
         self.dirty = True
         self._events, self._kin, self._fleet = events, kin, fleet
 
-    def connect(self, lanes: Lanes, stations: Stations, storage: Storage, metrics: Metrics) -> None:
+    def connect(self, lanes: LanesPeer, stations: StationsPeer, storage: StoragePeer, metrics: Metrics) -> None:
         self._lanes, self._stations, self._storage, self._metrics = lanes, stations, storage, metrics
 
     def rebase(self, t_s: float) -> None:

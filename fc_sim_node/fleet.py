@@ -18,6 +18,9 @@ if TYPE_CHECKING:
     from fc_sim_node.resource import Resource
 
 NO_POD = -1
+"""A robot that carries no pod."""
+NOT_STORED = -1
+"""Block of a pod that is on a robot, not in storage."""
 
 
 class RobotState(enum.IntEnum):

@@ -21,7 +21,7 @@ the lanes (the model before the option existed).
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 from fc_sim_node.events import EventKind
 from fc_sim_node.fleet import StationGoal, StoreGoal, UnladenGoal
@@ -33,8 +33,20 @@ if TYPE_CHECKING:
     from fc_sim_node.floor import Floor
     from fc_sim_node.kinematics import Kinematics
     from fc_sim_node.metrics import Metrics
-    from fc_sim_node.stations import Stations
-    from fc_sim_node.storage import Storage
+
+
+class StationsPeer(Protocol):
+    """What the lanes ask of the stations (fc_sim_node.stations)."""
+
+    def arrive(self, r: int, s: int) -> None: ...
+
+    def leave_space(self, r: int, s: int) -> None: ...
+
+
+class StoragePeer(Protocol):
+    """What the lanes ask of the storage (fc_sim_node.storage)."""
+
+    def reach_cell(self, r: int) -> None: ...
 
 _SEG_END, _WAIT_TIMEOUT, _WAKE, _HEAD = EventKind.SEG_END, EventKind.WAIT_TIMEOUT, EventKind.WAKE, EventKind.HEAD
 
@@ -51,7 +63,7 @@ class Lanes:
         self.deadlock_timeout_s = deadlock_timeout_s
         self._events, self._kin, self._fleet, self._metrics = events, kin, fleet, metrics
 
-    def connect(self, stations: Stations, storage: Storage) -> None:
+    def connect(self, stations: StationsPeer, storage: StoragePeer) -> None:
         self._stations, self._storage = stations, storage
 
     def rebase(self, t_s: float) -> None:

@@ -19,7 +19,7 @@ from __future__ import annotations
 import collections
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 from fc_sim_node.events import EventKind
 from fc_sim_node.fleet import STATE_NAMES
@@ -29,7 +29,26 @@ if TYPE_CHECKING:
     from fc_sim_node.fleet import Fleet
     from fc_sim_node.floor import Floor
     from fc_sim_node.request import Request
-    from fc_sim_node.stations import Stations
+    from fc_sim_node.resource import QueueSpace
+
+
+class StationsPeer(Protocol):
+    """What the metrics read of the stations (fc_sim_node.stations)."""
+
+    online: list[bool]
+    outstanding: list[int]
+    outstanding_total: int
+    served: list[int]
+    space: list[QueueSpace]
+    busy_s: list[float]
+    busy_since: list[float | None]
+    rho: float
+    pending: list[Request]
+
+    @property
+    def queue_limit(self) -> int: ...
+
+    def busy_so_far_s(self, s: int, now: float) -> float: ...
 
 
 @dataclass
@@ -139,7 +158,7 @@ class Metrics:
         self.window = _Tally(len(floor.stations))
         self.closed: list[WindowReport] = []  # windows closed since the caller last took them
 
-    def connect(self, stations: Stations) -> None:
+    def connect(self, stations: StationsPeer) -> None:
         self._stations = stations
 
     def restart(self) -> None:

@@ -35,8 +35,7 @@ import math
 from typing import TYPE_CHECKING
 
 from fc_digout.plan import FREE
-from fc_sim_node.fleet import STATE_NAMES
-from fc_sim_node.storage import NOT_STORED
+from fc_sim_node.fleet import NOT_STORED, STATE_NAMES
 
 if TYPE_CHECKING:
     from fc_sim_node.floor import Floor

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import collections
 import random
-from typing import TYPE_CHECKING
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Protocol
 
 from fc_sim_node.events import EventKind
 from fc_sim_node.fleet import AWAITING_CELL, RobotState, StationGoal
@@ -20,14 +21,45 @@ from fc_sim_node.request import Request
 from fc_sim_node.resource import QueueSpace
 
 if TYPE_CHECKING:
-    from fc_sim_node.digout import Digouts
     from fc_sim_node.events import EventQueue
     from fc_sim_node.fleet import Fleet
     from fc_sim_node.floor import Floor
     from fc_sim_node.kinematics import Kinematics
-    from fc_sim_node.lanes import Lanes
     from fc_sim_node.metrics import Metrics
-    from fc_sim_node.storage import Storage
+
+
+class LanesPeer(Protocol):
+    """What a station asks of the lanes (fc_sim_node.lanes)."""
+
+    def depart_node(self, r: int) -> None: ...
+
+    def release_hold(self, r: int) -> None: ...
+
+
+class StoragePeer(Protocol):
+    """The pods a station asks for, and the put-away after a pick (fc_sim_node.storage)."""
+
+    pod_block: list[int]
+    pod_requested: list[bool]
+    demand: list[int]
+
+    def draw_pod(self) -> int: ...
+
+    def put_away(self, r: int, from_node: int, from_block: int | None = None, from_cell: int | None = None) -> None: ...
+
+
+class _Run(Protocol):
+    @property
+    def req(self) -> Request: ...
+
+
+class DigoutsPeer(Protocol):
+    """The requests being dug out, and the dispatcher's flag (fc_sim_node.digout)."""
+
+    dirty: bool
+
+    @property
+    def runs(self) -> Mapping[int, _Run]: ...
 
 _AT_STATION, _PICK_DONE = EventKind.AT_STATION, EventKind.PICK_DONE
 
@@ -56,7 +88,7 @@ class Stations:
         self._req_seq = 0
         self._events, self._kin, self._fleet = events, kin, fleet
 
-    def connect(self, lanes: Lanes, storage: Storage, digouts: Digouts, metrics: Metrics) -> None:
+    def connect(self, lanes: LanesPeer, storage: StoragePeer, digouts: DigoutsPeer, metrics: Metrics) -> None:
         self._lanes, self._storage, self._digouts, self._metrics = lanes, storage, digouts, metrics
 
     @property

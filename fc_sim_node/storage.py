@@ -24,22 +24,44 @@ from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 from fc_digout.plan import FREE
 from fc_sim_node.events import EventKind
-from fc_sim_node.fleet import NO_POD, RobotState, StoreGoal
+from fc_sim_node.fleet import NO_POD, NOT_STORED, RobotState, StoreGoal
 
 if TYPE_CHECKING:
-    from fc_sim_node.digout import Digouts
     from fc_sim_node.events import EventQueue
     from fc_sim_node.fleet import Fleet
     from fc_sim_node.floor import Floor
     from fc_sim_node.kinematics import Kinematics
-    from fc_sim_node.lanes import Lanes
     from fc_sim_node.metrics import Metrics
-    from fc_sim_node.stations import Stations
-
-NOT_STORED = -1
-"""Block of a pod that is on a robot, not in storage."""
+    from fc_sim_node.request import Request
 
 _STORED = EventKind.STORED
+
+
+class LanesPeer(Protocol):
+    """What a put-away asks of the lanes (fc_sim_node.lanes)."""
+
+    def depart_node(self, r: int) -> None: ...
+
+    def leave_block(self, r: int, block: int, cell: int) -> None: ...
+
+    def release_hold(self, r: int) -> None: ...
+
+    def send_unladen(self, r: int, node: int, xy: tuple[float, float],
+                     on_arrival: Callable[[int, float], None]) -> None: ...
+
+
+class StationsPeer(Protocol):
+    """The pending requests by pod, which a stored pod may answer at once (fc_sim_node.stations)."""
+
+    pending_by_pod: dict[int, Request]
+
+
+class DigoutsPeer(Protocol):
+    """The dispatcher: robots freed by a put-away, and its flag (fc_sim_node.digout)."""
+
+    dirty: bool
+
+    def free_robot(self, r: int) -> None: ...
 
 Inward = Callable[[int], tuple[int, tuple[int, ...]]]
 """From the edge cell a put-away enters by: the cell to lower the pod on, and the walk there."""
@@ -152,8 +174,8 @@ class Storage:
             self.pod_cell[pod] = cell
         self.reach[b] = None
 
-    def connect(self, events: EventQueue, kin: Kinematics, fleet: Fleet, lanes: Lanes,
-                stations: Stations, digouts: Digouts, metrics: Metrics) -> None:
+    def connect(self, events: EventQueue, kin: Kinematics, fleet: Fleet, lanes: LanesPeer,
+                stations: StationsPeer, digouts: DigoutsPeer, metrics: Metrics) -> None:
         self._events, self._kin, self._fleet, self._lanes = events, kin, fleet, lanes
         self._stations, self._digouts, self._metrics = stations, digouts, metrics
 
