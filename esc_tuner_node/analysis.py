@@ -39,6 +39,7 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy import signal
@@ -51,7 +52,7 @@ class RunError(ValueError):
     """A run directory or its summary cannot be analysed."""
 
 
-def load_summary(run_dir: Path) -> dict:
+def load_summary(run_dir: Path) -> dict[str, Any]:
     """``run_dir/summary.json`` as a dict; RunError if missing or not JSON."""
     path = Path(run_dir) / "summary.json"
     if not path.is_file():
@@ -65,7 +66,7 @@ def load_summary(run_dir: Path) -> dict:
     return summary
 
 
-def aligned_series(summary: dict, param: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def aligned_series(summary: dict[str, Any], param: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(t_end_s, throughput_per_h, parameter_raw)`` on the window grid.
 
     Raises RunError for an unknown parameter, malformed records, a
@@ -102,7 +103,8 @@ def _window_s(t_s: np.ndarray) -> float:
     return float(np.median(np.diff(t_s)))
 
 
-def rq1(t_s: np.ndarray, y: np.ndarray, x: np.ndarray, omega: float | None = None) -> tuple[dict, dict]:
+def rq1(t_s: np.ndarray, y: np.ndarray, x: np.ndarray,
+        omega: float | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
     """``(figure, plot_data)``: the throughput peak at the dither frequency in dB above the floor."""
     fs_hz = 1.0 / _window_s(t_s)
     f_hz, p_x = signal.periodogram(x, fs=fs_hz, window="hann", detrend="linear")
@@ -128,7 +130,8 @@ def rq1(t_s: np.ndarray, y: np.ndarray, x: np.ndarray, omega: float | None = Non
     return figure, {"f_hz": f_hz, "p_x": p_x, "p_y": p_y, "floor_x": floor_x, "floor_y": floor_y}
 
 
-def rq2(t_s: np.ndarray, y: np.ndarray, x: np.ndarray, max_lag_min: float = 20.0) -> tuple[dict, dict]:
+def rq2(t_s: np.ndarray, y: np.ndarray, x: np.ndarray,
+        max_lag_min: float = 20.0) -> tuple[dict[str, Any], dict[str, Any]]:
     """``(figure, plot_data)``: the lag (min) of the peak ``|r|`` in [0, max_lag_min]."""
     if not max_lag_min > 0:
         raise RunError(f"--max-lag-min must be > 0, got {max_lag_min}")
@@ -149,7 +152,7 @@ def rq2(t_s: np.ndarray, y: np.ndarray, x: np.ndarray, max_lag_min: float = 20.0
     return figure, {"lag_min": lag_min, "r": r}
 
 
-def _plot(fig_data: dict, d: dict, param: str, out: Path) -> None:
+def _plot(fig_data: dict[str, Any], d: dict[str, Any], param: str, out: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -20,6 +20,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -88,10 +89,10 @@ class BanditTuner(StepTuner):
         # max() keeps the first of equal scores: the tie-breaking order.
         return max(self._order, key=lambda i: means[i] + EXPLORATION * math.sqrt(log_t / n[i]))
 
-    def _state(self) -> dict:
+    def _state(self) -> dict[str, Any]:
         return {"pulls": [[arm, y] for arm, y in self._pulls], "arm": self._arm}
 
-    def _load(self, state: dict) -> None:
+    def _load(self, state: dict[str, Any]) -> None:
         if not isinstance(state["pulls"], list) or len(state["pulls"]) > WINDOW:
             raise ValueError(f"state.pulls must be a list of at most {WINDOW}, got {state['pulls']!r}")
         pulls = []

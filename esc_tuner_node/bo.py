@@ -17,6 +17,7 @@ does not carry. Optuna's per-trial INFO log is silenced on import.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import optuna
@@ -77,11 +78,11 @@ class BoTuner(StepTuner):
         trial = study.ask(space)
         return [float(trial.params[name]) for name in names]
 
-    def _state(self) -> dict:
+    def _state(self) -> dict[str, Any]:
         return {"observed": [{"x": list(x), "y": y} for x, y in self._observed], "pending": list(self._pending),
                 "asks": self._asks}
 
-    def _load(self, state: dict) -> None:
+    def _load(self, state: dict[str, Any]) -> None:
         n = len(self.params)
         if not isinstance(state["observed"], list) or len(state["observed"]) > self.window:
             raise ValueError(f"state.observed must be a list of at most {self.window}, got {state['observed']!r}")

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from collections.abc import Collection
 from dataclasses import MISSING, fields
+from typing import Any
 
 
 def finite(value: float, what: str) -> float:
@@ -22,7 +23,7 @@ def clip01(x: float) -> float:
     return min(1.0, max(0.0, x))
 
 
-def json_object(raw: object, where: str, keys: Collection[str], optional: Collection[str] = ()) -> dict:
+def json_object(raw: object, where: str, keys: Collection[str], optional: Collection[str] = ()) -> dict[str, Any]:
     """``raw`` as a JSON object with exactly ``keys`` (those in ``optional`` may be missing)."""
     if not isinstance(raw, dict):
         raise ValueError(f"{where or 'the state'} must be an object, got {raw!r}")
@@ -43,7 +44,7 @@ def json_number(raw: object, where: str) -> float:
     return finite(raw, where)
 
 
-def dataclass_fields(cls: type, raw: object, where: str) -> dict:
+def dataclass_fields(cls: type, raw: object, where: str) -> dict[str, Any]:
     """``raw`` checked against the fields of dataclass ``cls`` (annotated str,
     bool, int, float or float | None): the keyword arguments to build it with."""
     fs = {f.name: f for f in fields(cls)}

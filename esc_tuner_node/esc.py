@@ -68,7 +68,7 @@ import math
 import statistics
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from esc_tuner_node.checks import clip01, dataclass_fields, finite, json_number, json_object
 
@@ -311,11 +311,11 @@ class TunerBase:
             raise ValueError(f"update time t_s={t_s} must be after the interval start t_k={self._t_k}")
         return t_s
 
-    def _nominal_state(self) -> dict:
+    def _nominal_state(self) -> dict[str, Any]:
         """The nominal throughput's part of a state file."""
         return {"y_nom": self._y_nom, "y_samples": list(self._y_samples)}
 
-    def _load_nominal(self, st: dict) -> None:
+    def _load_nominal(self, st: dict[str, Any]) -> None:
         """Check and take :meth:`_nominal_state`'s fields of ``st`` (``y_samples``
         may be missing: a state written before the median); ValueError naming the field."""
         y_nom = None if st["y_nom"] is None else json_number(st["y_nom"], "state.y_nom")
@@ -410,7 +410,7 @@ class ExtremumSeeker(TunerBase):
         """Demodulation signal for the interval that started at ``t_k_s``."""
         return math.sin(p.omega * (t_k_s - self.settings.phase_delay_s))
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """Full JSON-able state; :meth:`from_dict` resumes it exactly."""
         return {
             "version": 1,

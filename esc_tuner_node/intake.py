@@ -39,7 +39,7 @@ A refused window changes nothing: it is as if it never came.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from esc_tuner_node.throughput import TIME_EPS_S
 
@@ -59,7 +59,7 @@ class Refused(NamedTuple):
     """A window the intake will not take, and why; ``stale`` for one that is
     merely old (a restarted tuner receives many: they need no warning each)."""
 
-    window: Mapping
+    window: Mapping[str, Any]
     reason: str
     stale: bool = False
 
@@ -79,9 +79,9 @@ class WindowIntake:
         self._horizon_s = horizon_s
         self._pick_capacity = pick_capacity
         self._max_waiting = max_waiting
-        self._waiting: list[Mapping] = []
+        self._waiting: list[Mapping[str, Any]] = []
 
-    def offer(self, window: Mapping, now_s: float | None) -> tuple[list[Mapping], list[Refused]]:
+    def offer(self, window: Mapping[str, Any], now_s: float | None) -> tuple[list[Mapping[str, Any]], list[Refused]]:
         """A window has come at sim time ``now_s`` (None: not known yet).
 
         Returns the windows taken now, in time order (``window`` and any
@@ -95,7 +95,7 @@ class WindowIntake:
         self._waiting.append(window)
         return self.release(now_s)
 
-    def release(self, now_s: float | None) -> tuple[list[Mapping], list[Refused]]:
+    def release(self, now_s: float | None) -> tuple[list[Mapping[str, Any]], list[Refused]]:
         """Sim time is now ``now_s`` (None: not known yet): check the waiting
         windows now due, in time order, and refuse those sim time has left
         more than ``horizon_s`` behind (they came before it was known).
@@ -114,18 +114,18 @@ class WindowIntake:
         self._waiting = waiting
         return taken, refused
 
-    def _due(self, window: Mapping, now_s: float | None) -> bool:
+    def _due(self, window: Mapping[str, Any], now_s: float | None) -> bool:
         """Sim time has reached the window's end (not known: the window ends
         at most ``horizon_s`` after the last one taken)."""
         if now_s is None:
-            return window["t_end"] <= self._last_end + self._horizon_s + TIME_EPS_S
-        return window["t_end"] <= now_s + TIME_EPS_S
+            return bool(window["t_end"] <= self._last_end + self._horizon_s + TIME_EPS_S)
+        return bool(window["t_end"] <= now_s + TIME_EPS_S)
 
-    def _too_far(self, window: Mapping, now_s: float) -> Refused:
+    def _too_far(self, window: Mapping[str, Any], now_s: float) -> Refused:
         return Refused(window, f"ends at t={window['t_end']:g} s, more than {self._horizon_s:g} s after "
                                f"sim time t={now_s:g} s")
 
-    def _check(self, w: Mapping) -> Refused | None:
+    def _check(self, w: Mapping[str, Any]) -> Refused | None:
         """Why ``w``, which sim time has reached, is not taken, or None."""
         span = f"[{w['t_start']:g}, {w['t_end']:g}] s"
         if w["t_end"] <= self._last_end + TIME_EPS_S:

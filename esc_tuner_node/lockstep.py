@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from esc_tuner_node.checks import json_number, json_object
 from esc_tuner_node.esc import ParameterState
@@ -74,9 +75,9 @@ class UpdateSteps:
         self.tuner, self.dt_s, self.active, self.max_held_replay = tuner, dt_s, active, max_held_replay
         self.t_k = tuner.t_s  # start of the interval being measured
         self.index = round(self.t_k / dt_s)
-        self._windows: dict[float, Mapping] = {}  # t_end -> window row, not yet used
+        self._windows: dict[float, Mapping[str, Any]] = {}  # t_end -> window row, not yet used
 
-    def offer(self, windows: Iterable[Mapping]) -> None:
+    def offer(self, windows: Iterable[Mapping[str, Any]]) -> None:
         """Windows (``t_start``, ``t_end``, ``completed``) for the intervals to come."""
         for w in windows:
             self._windows[w["t_end"]] = w
@@ -126,7 +127,7 @@ class UpdateSteps:
                     warning=f"no throughput windows from t={t_from:g} to {t_to:g} s: {n} updates skipped in one hold")
 
 
-def step_record(step: Step, sets: Sequence[tuple[bool, str]]) -> dict:
+def step_record(step: Step, sets: Sequence[tuple[bool, str]]) -> dict[str, Any]:
     """``step`` as published, with each parameter's (set_ok, reason), as JSON:
     what a restarted tuner publishes again (:func:`step_from_record`)."""
     return {"t": step.t, "index": step.index, "y": step.y if math.isfinite(step.y) else None,

@@ -40,10 +40,12 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 from rcl_interfaces.msg import ParameterEvent, ParameterType
-from rclpy.clock import JumpThreshold
+from rclpy.clock import JumpThreshold, ROSClock
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import qos_profile_parameter_events
@@ -192,7 +194,7 @@ class EscTunerNode(Node):
         """The node's time in seconds (sim time with use_sim_time); None before the first /clock."""
         clock = self.get_clock()
         now_ns = clock.now().nanoseconds
-        return None if clock.ros_time_is_active and now_ns == 0 else now_ns * 1e-9
+        return None if isinstance(clock, ROSClock) and clock.ros_time_is_active and now_ns == 0 else now_ns * 1e-9
 
     def _on_window(self, msg: Throughput) -> None:
         if not self._run.admits(msg.run_id):
@@ -204,7 +206,7 @@ class EscTunerNode(Node):
         row = {"t_start": t_start, "t_end": t_end, "completed": msg.completed}
         self._take(*self._intake.offer(row, self._sim_now()))
 
-    def _take(self, taken: list[dict], refused: list[Refused]) -> None:
+    def _take(self, taken: list[Mapping[str, Any]], refused: list[Refused]) -> None:
         """Buffer the windows the intake took, warn about those it refused, run the updates now measured."""
         for r in refused:
             if not r.stale:

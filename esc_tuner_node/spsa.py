@@ -22,6 +22,7 @@ A held period (no measurement) repeats the same perturbed point.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -63,10 +64,10 @@ class SpsaTuner(StepTuner):
         self._g = [0.0] * len(self.params)
 
     def c_k(self) -> float:
-        return self.c / (self._k + 1) ** GAMMA
+        return float(self.c / (self._k + 1) ** GAMMA)
 
     def a_k(self) -> float:
-        return self.a / (self._k + 1 + STABILITY_A) ** ALPHA
+        return float(self.a / (self._k + 1 + STABILITY_A) ** ALPHA)
 
     def delta(self) -> list[float]:
         """Delta_k: the Rademacher perturbation of iteration k."""
@@ -100,10 +101,10 @@ class SpsaTuner(StepTuner):
         self._theta = [min(1.0, max(0.0, t + a_k * gi)) for t, gi in zip(self._theta, g)]
         self._g, self._k, self._y_plus = g, self._k + 1, None
 
-    def _state(self) -> dict:
+    def _state(self) -> dict[str, Any]:
         return {"theta": list(self._theta), "k": self._k, "y_plus": self._y_plus, "g": list(self._g)}
 
-    def _load(self, state: dict) -> None:
+    def _load(self, state: dict[str, Any]) -> None:
         n = len(self.params)
         theta = vector(state["theta"], "state.theta", n, 0.0, 1.0)
         g = vector(state["g"], "state.g", n)

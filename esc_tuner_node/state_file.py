@@ -6,13 +6,14 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 from esc_tuner_node.lockstep import step_from_record
 from esc_tuner_node.tuners import Tuner, tuner_from_dict
 from fc_bag.fsio import write_atomic
 
 
-def load(path: str | Path, method: str, tuned: list[str]) -> tuple[Tuner, dict | None]:
+def load(path: str | Path, method: str, tuned: list[str]) -> tuple[Tuner, dict[str, Any] | None]:
     """The tuner saved in ``path`` by ``method`` for ``tuned``, and its last
     published step's record (None in a file without one). OSError for a file
     that cannot be read, ValueError for one that is not such a state."""
@@ -24,7 +25,7 @@ def load(path: str | Path, method: str, tuned: list[str]) -> tuple[Tuner, dict |
     return tuner, published
 
 
-def save(path: str | Path, tuner: Tuner, published: dict | None) -> None:
+def save(path: str | Path, tuner: Tuner, published: dict[str, Any] | None) -> None:
     """Write the state atomically; ``fc_bag.fsio.WriteError`` when it cannot
     be written (a full disk), the previous file then unchanged."""
     write_atomic(path, json.dumps({**tuner.to_dict(), "published": published}))

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 TIME_EPS_S = 1e-6
 
@@ -29,7 +29,8 @@ class Measurement(NamedTuple):
         return self.covered_s >= span_s - TIME_EPS_S
 
 
-def interval_throughput(windows: Iterable[Mapping], t_from_s: float = 0.0, t_to_s: float = math.inf) -> Measurement:
+def interval_throughput(windows: Iterable[Mapping[str, Any]], t_from_s: float = 0.0,
+                        t_to_s: float = math.inf) -> Measurement:
     """The throughput of the ``windows`` lying inside ``[t_from_s, t_to_s]``."""
     inside = [w for w in windows if w["t_start"] >= t_from_s - TIME_EPS_S and w["t_end"] <= t_to_s + TIME_EPS_S]
     covered_s = sum(w["t_end"] - w["t_start"] for w in inside)

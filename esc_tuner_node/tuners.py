@@ -74,7 +74,7 @@ class Tuner(Protocol):
         """Restart the estimate of ``name`` at ``raw`` (a tuner with ``recenters``); ValueError otherwise."""
         ...
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """Full JSON-able state."""
         ...
 
@@ -138,14 +138,14 @@ class StepTuner(TunerBase, ABC):
         """Learn from the normalised throughput ``y_n`` measured at :meth:`_point`."""
 
     @abstractmethod
-    def _state(self) -> dict:
+    def _state(self) -> dict[str, Any]:
         """The method's own part of :meth:`to_dict`'s ``state`` (JSON-able)."""
 
     @abstractmethod
-    def _load(self, state: dict) -> None:
+    def _load(self, state: dict[str, Any]) -> None:
         """Check and take the method's part of ``state`` (it has :meth:`_state`'s keys); ValueError naming the field."""
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """Full JSON-able state; :func:`tuner_from_dict` resumes it exactly."""
         return {
             "version": 1, "method": self.method, "seed": self.seed,
@@ -229,10 +229,10 @@ class FixedTuner(StepTuner):
     def _observe(self, y_n: float) -> None:
         """Nothing to learn."""
 
-    def _state(self) -> dict:
+    def _state(self) -> dict[str, Any]:
         return {}
 
-    def _load(self, state: dict) -> None:
+    def _load(self, state: dict[str, Any]) -> None:
         """Nothing to take."""
 
 
@@ -286,7 +286,8 @@ def make_tuner(method: str, params: Sequence[TunedParameter], settings: EscSetti
             params = [replace(p, initial=float(values[p.name])) for p in params]
         except ValueError as err:
             raise ValueError(f"oracle: {err}") from None
-    return cls(params, settings, 0.0, seed)
+    tuner: Tuner = cls(params, settings, 0.0, seed)
+    return tuner
 
 
 def tuner_from_dict(d: object, method: str, names: Sequence[str] | None = None) -> Tuner:
@@ -298,4 +299,5 @@ def tuner_from_dict(d: object, method: str, names: Sequence[str] | None = None) 
     written = d.get("method", "esc") if isinstance(d, dict) else method
     if written != method:
         raise ValueError(f"the state was written by method {written!r}, not {method!r}")
-    return cls.from_dict(d, names)
+    tuner: Tuner = cls.from_dict(d, names)
+    return tuner

@@ -18,7 +18,7 @@ from pathlib import Path
 DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT})
 
 
-def cause(err):
+def cause(err: OSError) -> str:
     """A short phrase for an OSError: ``disk full (ENOSPC)`` / ``(EDQUOT)``, else its strerror."""
     if err.errno in DISK_FULL_ERRNOS:
         return f"disk full ({errno.errorcode[err.errno]})"
@@ -31,16 +31,16 @@ class WriteError(OSError):
     ``errno`` is the cause's; ``str()`` is ``[Errno N] <cause> writing <path>; <kept>``.
     """
 
-    def __init__(self, err, path, kept):
+    def __init__(self, err: OSError, path: str | os.PathLike[str], kept: str):
         super().__init__(err.errno, f"{cause(err)} writing {path}; {kept}")
         self.path = Path(path)
 
     @property
-    def disk_full(self):
+    def disk_full(self) -> bool:
         return self.errno in DISK_FULL_ERRNOS
 
 
-def write_atomic(path, text, *, fsync=True):
+def write_atomic(path: str | os.PathLike[str], text: str | bytes, *, fsync: bool = True) -> None:
     """Replace ``path`` with ``text`` (str, or bytes) atomically (see the module docstring).
 
     ``fsync=False`` skips both fsyncs (tests, scratch files). Raises

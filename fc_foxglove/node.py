@@ -24,7 +24,7 @@ from __future__ import annotations
 import functools
 import sys
 import threading
-from collections.abc import Sequence
+from typing import Any
 
 import foxglove
 from foxglove.websocket import Capability, Client, ServerListener, StatusLevel
@@ -66,13 +66,12 @@ def to_foxglove(name: str, value: ParameterValue) -> foxglove.Parameter:
     field = _NATIVE.get(value.type)
     if field is None:
         return foxglove.Parameter(name)
-    native = getattr(value, field)
-    native = list(native) if isinstance(native, (list, tuple)) or hasattr(native, "tolist") else native
+    native: Any = getattr(value, field)
     if value.type == ParameterType.PARAMETER_DOUBLE:
         return foxglove.Parameter(name, value=float(native), type=foxglove.ParameterType.Float64)
     if value.type == ParameterType.PARAMETER_DOUBLE_ARRAY:
         return foxglove.Parameter(name, value=[float(v) for v in native], type=foxglove.ParameterType.Float64Array)
-    return foxglove.Parameter(name, value=native)
+    return foxglove.Parameter(name, value=list(native) if field.endswith("_array_value") else native)
 
 
 def to_ros(kind: int, native: object) -> ParameterValue | None:
@@ -230,7 +229,7 @@ def _native(param: foxglove.Parameter) -> object:
     return param.get_value()
 
 
-def main(args: Sequence[str] | None = None) -> int:
+def main(args: list[str] | None = None) -> int:
     return run_node("fc_foxglove", FoxgloveBridge, args=args)
 
 

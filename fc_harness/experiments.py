@@ -39,6 +39,7 @@ import math
 import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -210,14 +211,16 @@ def exp_optimum(a: argparse.Namespace, out: Path) -> None:
         # allowed; the passive tuner records rho, its range widened to a
         # condition's rho beyond the map's (rho 4 on MAP2's [0.5, 3.9]).
         rho0 = over["rho0"]
-        widen = {} if rho_lo <= rho0 <= rho_hi else {"ranges": {"rho": [min(rho_lo, rho0), max(rho_hi, rho0)]}}
+        widen: dict[str, Any] = {} if rho_lo <= rho0 <= rho_hi else \
+            {"ranges": {"rho": [min(rho_lo, rho0), max(rho_hi, rho0)]}}
         for g in levels:
             for s in seeds:
                 spec = RunSpec(map=map_name, robots=n0, hours=a.hours, seed=s, gamma0=g, policy="fixed",
                                tuned=("rho",), sim=a.sim, esc=a.esc)
                 specs[f"opt_c{c}_g{g:g}_s{s}"] = replace(spec, **over, **widen)
     res = run_all(specs, out, a.jobs)
-    rows, data = [], []
+    rows: list[list[Any]] = []
+    data: list[dict[str, Any]] = []
     for c, label in enumerate(conditions):
         t_from = logout_s + 1800.0 if "logout" in label else 600.0
         per = {g: [rate(res[f"opt_c{c}_g{g:g}_s{s}"], t_from) for s in seeds] for g in levels}
@@ -269,7 +272,7 @@ def exp_transfer(a: argparse.Namespace, out: Path) -> None:
              for r, g in grid for s in seeds}
     res = run_all(train, out, a.jobs)
     score = {(r, g): np.mean([rate(res[f"train_rho{r:g}_gn{g:g}_s{s}"], 600.0) for s in seeds]) for r, g in grid}
-    best_rho, best_level = max(score, key=score.get)
+    best_rho, best_level = max(score, key=lambda k: score[k])
     best_gamma = gamma_at("MAP1", best_level)
     print(f"tuned on MAP1/300: rho={best_rho:g}, gamma={best_gamma:g}", flush=True)
     scenarios = {

@@ -21,7 +21,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -192,7 +192,7 @@ class Graph:
         for node in self.nodes:
             node.start(self.env, self.log_dir)
 
-    def check(self, finished: set[str] = frozenset(),
+    def check(self, finished: Collection[str] = frozenset(),
               params_for: Callable[[str], Mapping[str, object]] | None = None,
               before_respawn: Callable[[str], None] | None = None) -> None:
         """Restart a node that exited if its policy allows (with the parameters

@@ -32,6 +32,7 @@ import importlib
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 from esc_tuner_node.throughput import interval_throughput
 from fc_bag.fsio import write_atomic
@@ -63,8 +64,8 @@ def clean(value):
     return value
 
 
-def _window(msg) -> dict:
-    row = {"t_start": to_s(msg.window_start), "t_end": to_s(msg.window_end)}
+def _window(msg: Any) -> dict[str, Any]:
+    row: dict[str, Any] = {"t_start": to_s(msg.window_start), "t_end": to_s(msg.window_end)}
     row.update({f: getattr(msg, f) for f in WINDOW_FIELDS})
     row["station_completed"] = dict(zip(msg.station_ids, (int(c) for c in msg.station_completed)))
     row["robot_states"] = dict(zip(msg.robot_state_names, (int(c) for c in msg.robot_state_counts)))

@@ -7,6 +7,7 @@ import re
 import signal
 import sys
 from collections.abc import Callable
+from typing import TypeVar
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -63,8 +64,11 @@ def _own_stop_signals(on_stop: Callable[[str], None]) -> Callable[[Node], None]:
     return built.append
 
 
-def run_node(name: str, make: Callable[[], Node], spin: Callable[[Node], None] = spin_until_shutdown,
-             args=None, on_stop: Callable[[Node, str], None] | None = None) -> int:
+N = TypeVar("N", bound=Node)
+
+
+def run_node(name: str, make: Callable[[], N], spin: Callable[[N], None] = spin_until_shutdown,
+             args: list[str] | None = None, on_stop: Callable[[N, str], None] | None = None) -> int:
     """Run one node until Ctrl-C, SIGTERM or ``spin`` returns.
 
     With ``on_stop``, the first SIGINT or SIGTERM after the node is made
@@ -79,8 +83,13 @@ def run_node(name: str, make: Callable[[], Node], spin: Callable[[Node], None] =
     (:func:`fc_ros.params.check_overrides`, run once ``make`` has declared
     everything), or a StartupError or ValueError from ``make``.
     """
-    node = None
-    handover = None if on_stop is None else _own_stop_signals(lambda sig: on_stop(node, sig))
+    node: N | None = None
+
+    def stop(sig: str) -> None:  # called only once the node is made (_own_stop_signals)
+        assert on_stop is not None and node is not None
+        on_stop(node, sig)
+
+    handover = None if on_stop is None else _own_stop_signals(stop)
     try:
         # Without on_stop, rclpy turns SIGINT and SIGTERM into a clean shutdown.
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.ALL if on_stop is None

@@ -22,6 +22,7 @@ import io
 import json
 import pickle
 from pathlib import Path
+from typing import Any
 
 from fc_bag.fsio import write_atomic
 from fc_digout.plan import DigoutRequest, Plan
@@ -98,7 +99,7 @@ class _Restorer(pickle.Unpickler):
         "copyreg": {"_reconstructor"},
     }
 
-    def find_class(self, module: str, name: str):
+    def find_class(self, module: str, name: str) -> Any:
         if module.split(".")[0] in self._PACKAGES or name in self._NAMES.get(module, ()):
             return super().find_class(module, name)
         raise pickle.UnpicklingError(f"checkpoint refers to {module}.{name}")
@@ -109,7 +110,7 @@ class CheckpointError(ValueError):
     or saved by a run with other settings (the message names the first one)."""
 
 
-def save(path: Path | str, sim: Simulation, run: dict, state: dict) -> None:
+def save(path: Path | str, sim: Simulation, run: dict[str, Any], state: dict[str, Any]) -> None:
     """Write ``sim`` to ``path`` with ``run`` (the settings that define the run,
     JSON-able) and ``state`` (the caller's own, JSON-able). Raises
     fc_bag.fsio.WriteError when the file cannot be written (the previous one stays)."""
@@ -117,7 +118,7 @@ def save(path: Path | str, sim: Simulation, run: dict, state: dict) -> None:
     write_atomic(path, header.encode() + b"\n" + dumps(sim))
 
 
-def load(path: Path | str, floor: Floor, planner: Planner, run: dict) -> tuple[Simulation, dict]:
+def load(path: Path | str, floor: Floor, planner: Planner, run: dict[str, Any]) -> tuple[Simulation, dict[str, Any]]:
     """The simulation saved in ``path`` and the caller's ``state``, on ``floor``
     with ``planner``. CheckpointError when the file is not a checkpoint of
     this format or ``run`` differs from the settings it was saved with."""

@@ -363,14 +363,14 @@ class _Validator:
                 self.fail(f"{where}.{key}" if where else key, "missing")
         return raw
 
-    def integer(self, raw, where, lo=None, hi=None) -> int:
+    def integer(self, raw: Any, where: str, lo: int | None = None, hi: int | None = None) -> int:
         if isinstance(raw, bool) or not isinstance(raw, int):
             self.fail(where, f"must be an integer, got {raw!r}")
         if (lo is not None and raw < lo) or (hi is not None and raw > hi):
             self.fail(where, f"{raw} out of range [{lo}, {hi}]")
         return raw
 
-    def number(self, raw, where, lo=None, hi=None) -> float:
+    def number(self, raw: Any, where: str, lo: float | None = None, hi: float | None = None) -> float:
         if isinstance(raw, bool) or not isinstance(raw, (int, float)) or raw != raw:
             self.fail(where, f"must be a number, got {raw!r}")
         if (lo is not None and raw < lo) or (hi is not None and raw > hi):
@@ -441,7 +441,7 @@ def _block_cells(floor: Floor) -> set[tuple[int, int]]:
     return cells
 
 
-def _nearest_crossing(floor: Floor, blocked: set, x: int, y: int) -> tuple[int, int]:
+def _nearest_crossing(floor: Floor, blocked: set[tuple[int, int]], x: int, y: int) -> tuple[int, int]:
     """Crossing nearest to (x, y) through lane cells, and its distance; -1 if none."""
     lane = floor.lane_cells
     corner = {}

@@ -19,7 +19,7 @@ from __future__ import annotations
 import collections
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from fc_sim_node.events import EventKind
 from fc_sim_node.fleet import STATE_NAMES
@@ -311,7 +311,7 @@ class Metrics:
                                        min(1.0, busy / now) if now > 0 else 0.0))
         return out
 
-    def summary(self, seed: int, event_times_s: list[float]) -> dict:
+    def summary(self, seed: int, event_times_s: list[float]) -> dict[str, Any]:
         """Run totals, JSON-able (no NaN: undefined means are None)."""
         self.flush()
         st, fleet, f = self._stations, self._fleet, self.floor

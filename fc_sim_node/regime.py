@@ -32,7 +32,7 @@ are NaN.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from fc_digout.plan import FREE
 from fc_sim_node.fleet import NOT_STORED, STATE_NAMES
@@ -95,7 +95,7 @@ def cumulative(sim: Simulation) -> dict[str, float]:
     return out
 
 
-def interval_measures(a: dict, b: dict, lane_capacity: int, queue_limit: int) -> dict[str, float]:
+def interval_measures(a: dict[str, Any], b: dict[str, Any], lane_capacity: int, queue_limit: int) -> dict[str, float]:
     """The measures over the span between two samples ``a`` and ``b`` (dicts
     holding the ``cum_*`` keys of :func:`cumulative`, e.g. two samples)."""
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import random
+from typing import Any
 
 from fc_digout.plan import FREE
 from fc_sim_node.config import RQ4_WINDOW_S, ScenarioEvent, SimConfig, rq4_events
@@ -98,7 +99,7 @@ class Simulation:
         on(kind.WAKE, self.lanes.on_wake)
         on(kind.HEAD, self.lanes.on_head)
         assert not self.events.unhandled(), f"no handler for {self.events.unhandled()}"
-        self.aging: dict | None = None   # what the aging did, for the summary (None: not aged)
+        self.aging: dict[str, Any] | None = None   # what the aging did, for the summary (None: not aged)
         if config.aging_s > 0:
             self._age(config.aging_s)
         self.trace = trace
@@ -185,7 +186,7 @@ class Simulation:
     def station_states(self) -> list[StationSnapshot]:
         return self.metrics.station_states()
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """Run totals, JSON-able (no NaN: undefined means are None); with
         ``aging``, what the aging before t = 0 did (its retrievals and planner
         calls, failures and last exception), which the totals leave out."""
@@ -194,7 +195,7 @@ class Simulation:
             out["aging"] = self.aging
         return out
 
-    def floor_snapshot(self) -> dict:
+    def floor_snapshot(self) -> dict[str, Any]:
         """Blocks, pods, robots and stations in cell units, for a marker view."""
         f, occ = self.floor, self.storage.occ
         pods = [f.cell_xy(b, k) for b in range(f.n_blocks) for k, p in enumerate(occ[b]) if p != FREE]

@@ -10,7 +10,7 @@ mask has bit ``cell`` set for each cell in it. Built once per block shape
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -76,7 +76,7 @@ def block_of(rows: int, cols: int, boundary: tuple[bool, ...]) -> Block:
     )
 
 
-def cells_of(mask: int):
+def cells_of(mask: int) -> Iterator[int]:
     """Cell indices of the set bits of ``mask``, ascending."""
     while mask:
         low = mask & -mask

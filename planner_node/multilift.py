@@ -48,12 +48,16 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from fc_digout.plan import FREE, Action, ActionType, CostWeights
 from planner_node.block import Block, cells_of, free_layers, shortest_path
 
 MOVE, DIG, LOWER, GOAL = "move", "dig", "lower", "goal"
+
+Move = tuple[Any, int, int]
+"""One move of the search: (its kind, from cell, to cell)."""
 
 
 def lower_bound(block: Block, occupied: int, lifted: int, target: int, w: CostWeights) -> float:
@@ -88,7 +92,7 @@ class _Stop(Exception):
 
 def search(block: Block, occupied: int, target: int, w: CostWeights, max_lifted: int, max_expansions: int,
            max_states: int, upper: float, over: Callable[[], str], cancel: Callable[[], bool] | None,
-           tie: float):
+           tie: float) -> tuple[list[Move] | None, str, int, float]:
     """A* over moves from ``occupied`` (nothing lifted) to the target lifted
     on a boundary cell, pruned at ``upper`` (the cost of a plan known).
 
@@ -203,7 +207,7 @@ def search(block: Block, occupied: int, target: int, w: CostWeights, max_lifted:
     return moves, stopped, expanded, (lower if stopped else goal_cost)
 
 
-def write_moves(block: Block, occupancy: tuple[int, ...], moves) -> list[list[Action]]:
+def write_moves(block: Block, occupancy: tuple[int, ...], moves: Sequence[Move]) -> list[list[Action]]:
     """Replay moves on the real occupancy and spell each out as atomic
     actions, one list per move; pods other than the target still lifted at
     the end get a LOWER each."""

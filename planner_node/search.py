@@ -71,8 +71,8 @@ import heapq
 import math
 import numbers
 import time
-from collections.abc import Callable
-from typing import NamedTuple
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, NamedTuple
 
 from fc_digout.plan import (
     FREE,
@@ -120,6 +120,10 @@ class _Phase(NamedTuple):
     share: float
     weight: float
     rollouts: bool
+
+
+Job = tuple[int, int, Any]
+"""One job of a plan: (pod cell, end cell, LOWER | DIG, or None for the final target job)."""
 
 
 _PHASES = (_Phase(0.01, 1.0, False), _Phase(0.74, 1.0, True), _Phase(0.25, 10.0, True))
@@ -244,7 +248,8 @@ def heuristic(request: DigoutRequest, weights: CostWeights) -> float:
     return _lower_bound(block, occupied, request.occupancy.index(request.target_pod), weights)
 
 
-def _validate(request: DigoutRequest, weights, max_expansions, time_budget_s, max_lifted) -> str | None:
+def _validate(request: DigoutRequest, weights: object, max_expansions: object, time_budget_s: object,
+              max_lifted: object) -> str | None:
     """Reason a request cannot be planned, or None."""
     if not isinstance(weights, CostWeights):
         return f"weights must be CostWeights, got {type(weights).__name__}"
@@ -278,7 +283,7 @@ def _validate(request: DigoutRequest, weights, max_expansions, time_budget_s, ma
     return None
 
 
-def _fallback(block: Block, occupied: int, target: int, w: CostWeights) -> tuple[list, float]:
+def _fallback(block: Block, occupied: int, target: int, w: CostWeights) -> tuple[list[Any], float]:
     """The search's first upper bound: a plan that always exists when the
     block has a boundary cell. Along a route from the target to the boundary,
     each pod on it, the one nearest the boundary first, is either dug (slid
@@ -291,7 +296,7 @@ def _fallback(block: Block, occupied: int, target: int, w: CostWeights) -> tuple
     the cheapest plan's jobs and cost."""
     if block.boundary >> target & 1:
         return [(target, target, None)], w.beta
-    best: tuple[list, float] = ([], math.inf)
+    best: tuple[list[Any], float] = ([], math.inf)
     for route in _routes(block, target):
         plan = _clear_route(block, occupied, route, w)
         if plan[1] < best[1]:
@@ -299,7 +304,7 @@ def _fallback(block: Block, occupied: int, target: int, w: CostWeights) -> tuple
     return best
 
 
-def _routes(block: Block, target: int):
+def _routes(block: Block, target: int) -> Iterator[list[int]]:
     """Routes from ``target`` to the boundary: the straight lines that reach
     a boundary cell, then a shortest grid path (BFS, neighbours in N, S, W,
     E order), as lists of cells from the target."""
@@ -318,7 +323,7 @@ def _routes(block: Block, target: int):
     yield shortest_path(block, target, next(cells_of(exit_layer & block.boundary)), block.full)
 
 
-def _clear_route(block: Block, occupied: int, route: list[int], w: CostWeights) -> tuple[list, float]:
+def _clear_route(block: Block, occupied: int, route: list[int], w: CostWeights) -> tuple[list[Any], float]:
     """Jobs and cost of :func:`_fallback`'s plan along ``route``."""
     end, jobs = route[-1], []
     avoid = sum(1 << cell for cell in route)
@@ -382,7 +387,8 @@ class _Stop(Exception):
 
 
 def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansions: int,
-           started: float, time_budget_s: float, cancel: Callable[[], bool] | None):
+           started: float, time_budget_s: float,
+           cancel: Callable[[], bool] | None) -> tuple[list[Job], str, int, float]:
     """A* over jobs, then, if its share of the expansion or the time budget
     (counted from ``started``) runs out, a dive; see the module docstring
     and :data:`_PHASES`.
@@ -404,7 +410,7 @@ def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansi
     rings_of: dict[int, list[int]] = {}  # target cell -> masks of the cells at each distance from it
     cells_in: dict[int, tuple[int, ...]] = {}  # mask -> its cells, ascending (layers recur within a search)
     best_g = {start: 0.0}
-    parent: dict[int, tuple[int, tuple]] = {}
+    parent: dict[int, tuple[int, tuple[Any, ...]]] = {}
     closed: set[int] = set()  # expanded by A*, so with their least g
     dived: dict[int, float] = {}  # expanded in a dive: the g they had then
     deadline = started + time_budget_s
@@ -443,7 +449,7 @@ def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansi
         if len(best_g) > max_states:
             raise _Stop(f"state budget of {max_states} queued states hit")
 
-    def push(child: int, g_child: float, h_child: float, exact: bool, via: int, job: tuple) -> None:
+    def push(child: int, g_child: float, h_child: float, exact: bool, via: int, job: tuple[Any, ...]) -> None:
         # ``h_child`` is exact, or a lower bound checked when popped (lazy A*).
         nonlocal counter
         if g_child + h_child >= goal_cost or g_child >= best_g.get(child, math.inf):
@@ -602,7 +608,7 @@ def _astar(block: Block, occupied: int, target: int, w: CostWeights, max_expansi
     return jobs + tail, stopped, expanded, lower
 
 
-def _write_jobs(block: Block, occupancy: tuple[int, ...], jobs) -> list[list[Action]]:
+def _write_jobs(block: Block, occupancy: tuple[int, ...], jobs: Sequence[Job]) -> list[list[Action]]:
     """Replay jobs on the real occupancy and spell each out as atomic actions."""
     pods = list(occupancy)
     occupied = sum(1 << cell for cell, pod in enumerate(pods) if pod != FREE)
@@ -736,7 +742,7 @@ def plan_with_bound(
     the tie tolerance ``1e-6 * (1 + max weight)`` (see the module docstring)."""
     started = time.perf_counter()
 
-    def answer(status: PlanStatus, reason: str, **fields) -> Plan:
+    def answer(status: PlanStatus, reason: str, **fields: Any) -> Plan:
         return Plan(status, reason, planning_time_ms=(time.perf_counter() - started) * 1e3, **fields)
 
     w = request.weights if request.weights is not None else weights

@@ -18,6 +18,7 @@ import json
 import random
 from collections import Counter
 from pathlib import Path
+from typing import Any
 
 from fc_digout.plan import FREE, CostWeights, DigoutRequest, PlanStatus
 from planner_node.search import plan_digout
@@ -41,7 +42,7 @@ def dense_blocks(n: int, side: int, free_cells: int, seed: int) -> list[DigoutRe
     return requests
 
 
-def spectrum_row(requests: list[DigoutRequest], gamma: float, max_expansions: int) -> dict:
+def spectrum_row(requests: list[DigoutRequest], gamma: float, max_expansions: int) -> dict[str, Any]:
     """Mean action counts of the OK plans at one gamma, and all statuses
     (an expansion budget, so the table does not depend on machine load)."""
     weights = CostWeights(1.0, 1.0, gamma)
@@ -61,7 +62,7 @@ def spectrum_row(requests: list[DigoutRequest], gamma: float, max_expansions: in
     }
 
 
-def markdown(rows: list[dict]) -> str:
+def markdown(rows: list[dict[str, Any]]) -> str:
     """The spectrum as a markdown table."""
     lines = ["| gamma | digs | slides | lifts | slide-only share | statuses |",
              "|---:|---:|---:|---:|---:|---|"]
@@ -72,7 +73,7 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def plot(rows: list[dict], path: Path, title: str) -> None:
+def plot(rows: list[dict[str, Any]], path: Path, title: str) -> None:
     """Mean digs, slides and lifts per plan vs gamma, as a PNG."""
     import matplotlib
 
