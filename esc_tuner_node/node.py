@@ -60,7 +60,7 @@ from esc_tuner_node.params import declare_all, law_settings, tuned_parameters
 from esc_tuner_node.setter import ParameterSetter, Results
 from esc_tuner_node.tuners import METHODS, Tuner, make_tuner
 from fc_bag.fsio import WriteError
-from fc_ros.launch import StartupError, run_node, spin_until_shutdown
+from fc_ros.launch import StartupError, run_node
 from fc_ros.params import check_overrides, start_overrides
 from fc_ros.qos import ESC_STATE_QOS, THROUGHPUT_QOS
 from fc_ros.run_id import RunFilter
@@ -265,17 +265,8 @@ class EscTunerNode(Node):
         self._publish(Step(t_k, index, math.nan, save=False))
 
 
-def _spin(node: EscTunerNode) -> None:
-    """Spin; exit 2 when the initial values could not be set (a start-up error, found once spinning)."""
-    try:
-        spin_until_shutdown(node)
-    except StartupError as err:
-        print(f"esc_tuner_node: {err}", file=sys.stderr, flush=True)
-        raise SystemExit(2) from err
-
-
 def main(args=None) -> int:
-    return run_node("esc_tuner_node", EscTunerNode, spin=_spin, args=args)
+    return run_node("esc_tuner_node", EscTunerNode, args=args)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 ``/<node>/set_parameters`` request per node and update.
 
 A set unanswered for ``RESEND_S`` is sent again (a respawned node never saw
-it; a set is idempotent, and the first answer counts), and one still
+it; a set is idempotent, and the first answer counts), at once when its
+service is first seen (a set sent before it is lost), and one still
 unanswered ``timeout_s`` after its service was seen is given up, as is one
 whose service is not seen within ``timeout_s``. Time the process itself was
 not running (SIGSTOP, a stalled machine) does not count.
@@ -39,16 +40,18 @@ Results = dict[int, tuple[bool, str]]
 
 @dataclass
 class _Pending:
-    future: Future
+    futures: list[Future]  # one per send, the first answered counts
     idx: list[int]
     request: SetParameters.Request
     waited_s: float  # for the service to be seen
     answer_s: float  # for the answer, since the service was seen
     tried: float  # monotonic time of the last send
+    seen: bool  # the service was ready at the last send or check
 
 
 class ParameterSetter:
-    """Sets states on their nodes (``ParameterState.node``) for ``node``.
+    """Sets states on the nodes they name (``ParameterState.node``), through
+    service clients of ``node`` (the tuner's own rclpy node).
 
     :meth:`send` sends one batch; once every node has answered or given up,
     ``on_done(results)`` is called with each state's (successful, reason).
@@ -64,11 +67,6 @@ class ParameterSetter:
         self._last_check = time.monotonic()
         node.create_timer(CHECK_PERIOD_S, self._check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
-    @property
-    def busy(self) -> bool:
-        """True while a batch waits for answers."""
-        return bool(self._pending)
-
     def send(self, states: Sequence[ParameterState]) -> None:
         """Set every state's ``applied_raw`` on its node (a double parameter)."""
         self._results = {}
@@ -80,7 +78,8 @@ class ParameterSetter:
                 ParameterMsg(name=states[i].name, value=ParameterValue(
                     type=ParameterType.PARAMETER_DOUBLE, double_value=float(states[i].applied_raw)))
                 for i in idx])
-            self._pending[target] = _Pending(self._call(target, request), idx, request, 0.0, 0.0, time.monotonic())
+            self._pending[target] = _Pending([self._call(target, request)], idx, request, 0.0, 0.0, time.monotonic(),
+                                             self._clients[target].service_is_ready())
         if not self._pending:
             self._on_done({})
 
@@ -107,20 +106,24 @@ class ParameterSetter:
         limit = self._timeout_s()
         for target, p in list(self._pending.items()):
             client = self._clients[target]
-            if client.service_is_ready():
+            ready = client.service_is_ready()
+            if ready:
                 p.answer_s += step
             else:
                 p.waited_s += step
             if p.answer_s > limit or p.waited_s > limit:
                 del self._pending[target]
-                client.remove_pending_request(p.future)
+                for future in p.futures:
+                    client.remove_pending_request(future)
                 why = f"no answer from /{target}/set_parameters" if p.answer_s > limit else \
                     f"/{target}/set_parameters is not available"
                 for i in p.idx:
                     self._results[i] = (False, why)
                 self._node.get_logger().warning(f"{why} within {limit:g} s")
-            elif now - p.tried > RESEND_S:
-                p.future, p.tried = self._call(target, p.request), now
+            elif now - p.tried > RESEND_S or (ready and not p.seen):
+                p.futures.append(self._call(target, p.request))
+                p.tried = now
+            p.seen = ready
         self._finish()
 
     def _finish(self) -> None:

@@ -10,8 +10,11 @@ The graph is looked at every ``discovery_period_s`` (wall) for new topics.
 
 Parameters: Foxglove's Parameters panel sees the parameters of the nodes in
 ``parameter_nodes`` as ``/<node>.<name>``. A set goes to the node's
-``set_parameters`` service, as ``ros2 param set`` does; one the node refuses
-keeps its value and comes back as an error status with the node's reason.
+``set_parameters`` service, as ``ros2 param set`` does, and is answered at
+once with the value in force; the node's answer follows as a parameter
+update: the new value, or, refused (or unanswered within
+``set_timeout_s``), the old one again and an error status with the node's
+reason. The SDK's thread never waits on the graph.
 
 Safety: the server binds to ``host`` (127.0.0.1 unless told otherwise). The
 SDK refuses malformed client messages and unknown channel ids, and drops a
@@ -24,6 +27,7 @@ from __future__ import annotations
 import functools
 import sys
 import threading
+import time
 from typing import Any
 
 import foxglove
@@ -33,6 +37,7 @@ from rcl_interfaces.msg import ParameterEvent, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
 from rclpy.node import Node
 from rclpy.qos import qos_profile_parameter_events
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
 from fc_bag.recorder import request_qos
@@ -101,7 +106,6 @@ class FoxgloveBridge(Node, ServerListener):
         p = values(self, PARAMS)
         self._p = p
         self._channels: dict[str, foxglove.Channel | None] = {}
-        self._taps: dict[str, object] = {}
         self._sim_ns = 0
         self._values: dict[str, tuple[str, str, ParameterValue]] = {}  # "/node.name" -> (node, name, value)
         self._values_lock = threading.Lock()
@@ -110,6 +114,7 @@ class FoxgloveBridge(Node, ServerListener):
         self._listers = {n: self.create_client(ListParameters, f"/{n}/list_parameters") for n in nodes}
         self._setters = {n: self.create_client(SetParameters, f"/{n}/set_parameters") for n in nodes}
         self._listed: set[str] = set()
+        self._sets: dict[str, tuple[Future, float, ParameterValue]] = {}  # key -> (future, sent, old value)
         self.server = foxglove.start_server(
             name="fc_foxglove", host=p["host"], port=p["port"], server_listener=self,
             capabilities=[Capability.Time, Capability.Parameters], supported_encodings=["cdr"])
@@ -118,6 +123,7 @@ class FoxgloveBridge(Node, ServerListener):
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
                                  qos_profile_parameter_events)
         self.create_timer(p["discovery_period_s"], self._discover)
+        self.create_timer(0.2, self._check_sets)
 
     def destroy_node(self) -> None:
         self.server.stop()
@@ -148,7 +154,7 @@ class FoxgloveBridge(Node, ServerListener):
             return
         channel = foxglove.Channel(topic, schema=schema, message_encoding="cdr")
         self._channels[topic] = channel
-        self._taps[topic] = self.create_subscription(
+        self.create_subscription(
             msg_type, topic, functools.partial(self._forward, channel), request_qos(topic, offered), raw=True)
 
     def _forward(self, channel: foxglove.Channel, data: bytes) -> None:
@@ -191,42 +197,64 @@ class FoxgloveBridge(Node, ServerListener):
 
     def on_set_parameters(self, client: Client, parameters: list[foxglove.Parameter],
                           request_id: str | None = None) -> list[foxglove.Parameter]:
-        """Each set through its node's service (the SDK's thread waits; the node spins
-        elsewhere); a refused or unanswered one keeps its value and is reported as an
-        error status with the node's reason."""
+        """Send each set to its node's service and answer at once with the values
+        in force (the SDK's thread never waits). The node's answer follows as a
+        parameter update: the new value, or, refused or unanswered within
+        ``set_timeout_s``, the old one again and an error status with the
+        node's reason."""
         for param in parameters:
-            reason = self._set_one(param)
-            if reason:
+            if reason := self._send_set(param):
                 self.server.publish_status(f"{param.name}: {reason}", StatusLevel.Error, id=request_id)
         return self.on_get_parameters(client, [p.name for p in parameters], request_id)
 
-    def _set_one(self, param: foxglove.Parameter) -> str:
+    def _send_set(self, param: foxglove.Parameter) -> str:
+        """Send ``param`` to its node; why it cannot be sent, or ''."""
         with self._values_lock:
             known = self._values.get(param.name)
         if known is None:
             return "no such parameter"
         node, name, old = known
-        value = to_ros(old.type, _native(param))
+        value = to_ros(old.type, param.get_value())
         if value is None:
-            return f"value {_native(param)!r} does not fit the parameter's type"
-        done = threading.Event()
-        request = SetParameters.Request(parameters=[ParameterMsg(name=name, value=value)])
-        future = self._setters[node].call_async(request)
-        future.add_done_callback(lambda _f: done.set())
-        if not done.wait(self._p["set_timeout_s"]):
-            self._setters[node].remove_pending_request(future)
-            return f"/{node}/set_parameters did not answer within {self._p['set_timeout_s']:g} s"
+            return f"value {param.get_value()!r} does not fit the parameter's type"
+        future = self._setters[node].call_async(SetParameters.Request(parameters=[ParameterMsg(name=name,
+                                                                                              value=value)]))
+        with self._values_lock:
+            self._sets[param.name] = (future, time.monotonic(), old)
+        future.add_done_callback(functools.partial(self._on_set_done, param.name, value))
+        return ""
+
+    def _on_set_done(self, key: str, value: ParameterValue, future: Future) -> None:
+        with self._values_lock:
+            pending = self._sets.get(key)
+            if pending is None or pending[0] is not future:
+                return  # given up already, or a later set of the same parameter is in flight
+            del self._sets[key]
+            node, name, old = self._values[key]
         (result,) = future.result().results
         if result.successful:
             with self._values_lock:
-                self._values[param.name] = (node, name, value)
-            return ""
-        return result.reason or "refused"
+                self._values[key] = (node, name, value)
+            self.server.publish_parameter_values([to_foxglove(key, value)])
+        else:
+            self._refused(key, old, result.reason or "refused")
 
+    def _check_sets(self) -> None:
+        """Give up sets unanswered for ``set_timeout_s`` (read now: it may change at run time)."""
+        limit = self.get_parameter("set_timeout_s").value
+        now = time.monotonic()
+        with self._values_lock:
+            late = [(k, f, old) for k, (f, sent, old) in self._sets.items() if now - sent > limit]
+            for key, _, _ in late:
+                del self._sets[key]
+        for key, future, old in late:
+            node = self._values[key][0]
+            self._setters[node].remove_pending_request(future)
+            self._refused(key, old, f"/{node}/set_parameters did not answer within {limit:g} s")
 
-def _native(param: foxglove.Parameter) -> object:
-    """A Foxglove parameter's value as a plain Python value."""
-    return param.get_value()
+    def _refused(self, key: str, old: ParameterValue, reason: str) -> None:
+        self.server.publish_status(f"{key}: {reason}", StatusLevel.Error)
+        self.server.publish_parameter_values([to_foxglove(key, old)])
 
 
 def main(args: list[str] | None = None) -> int:

@@ -83,8 +83,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--floor-view-s", type=float, default=120.0,
                     help="sim seconds between /floor_markers (Foxglove floor view); 0 = off")
     ap.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None, metavar="PORT",
-                    help="serve the live graph to Foxglove (fc_foxglove: ws://127.0.0.1:PORT, 8765 alone); "
-                         "its layout is fc_foxglove/layout.json")
+                    help="serve the live graph to Foxglove on ws://127.0.0.1:PORT (--foxglove alone: port 8765); "
+                         "its layout is fc_foxglove/layout.json. At the default --rtf 0 a short run may end "
+                         "before Foxglove connects: give --rtf (e.g. 60) to watch it")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: random 1-200)")
     ap.add_argument("--esc", action="append", default=[], metavar="NAME=VALUE",
                     help="extra esc_tuner_node parameter, e.g. --esc gain=0.001 (repeatable)")

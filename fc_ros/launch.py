@@ -81,7 +81,8 @@ def run_node(name: str, make: Callable[[], N], spin: Callable[[N], None] = spin_
     arguments rcl cannot parse (``-p gamma:=[1,``), a ``-p`` value of the
     wrong type or out of range, a ``-p`` name the node does not declare
     (:func:`fc_ros.params.check_overrides`, run once ``make`` has declared
-    everything), or a StartupError or ValueError from ``make``.
+    everything), or a StartupError or ValueError from ``make``, or a
+    StartupError from ``spin`` (a start-up step that completes once spinning).
     """
     node: N | None = None
 
@@ -112,6 +113,9 @@ def run_node(name: str, make: Callable[[], N], spin: Callable[[N], None] = spin_
             return 0
         try:
             spin(node)
+        except StartupError as err:  # found once spinning (an initial value its node refused)
+            print(f"{name}: {err}", file=sys.stderr, flush=True)
+            return 2
         except RuntimeError:  # rclpy's RCLError when a signal shuts the context mid-wait
             if node.context.ok():
                 raise

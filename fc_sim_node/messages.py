@@ -45,7 +45,7 @@ def station_status_msg(t_s: float, stations: Iterable[StationSnapshot]) -> Stati
     return msg
 
 
-def floor_msg(sim: Simulation, t_s: float) -> MarkerArray:
+def floor_msg(t_s: float, sim: Simulation) -> MarkerArray:
     """The floor as markers, positions in metres."""
     m = sim.floor.cell_m
     snap = sim.floor_snapshot()

@@ -144,15 +144,19 @@ class SimNode(Node):
         try:
             sim, state = checkpoint.load(path, floor, self._plan, {k: self._p[k] for k in self._RUN_KEYS})
             self._loop, self._planner.timeouts = dict(state["loop"]), int(state["planner_timeouts"])
-            sent = [deserialize_message(base64.b64decode(m), Throughput) for m in state.get("sent", [])]
         except (OSError, checkpoint.CheckpointError, KeyError, TypeError, ValueError) as err:
             raise StartupError(f"cannot resume from {path}: {err}") from err
+        try:
+            sent = [deserialize_message(base64.b64decode(m), Throughput) for m in state.get("sent", [])]
+        except Exception as err:  # noqa: BLE001 - rclpy raises its own error for bytes that do not decode
+            raise StartupError(f"cannot resume from {path}: a saved window does not decode ({err})") from err
         # The windows the process this one replaces had published last, again: the history a
         # late joiner (a respawned recorder that had not subscribed yet) would have got from it.
         for msg in sent:
             self._publish_window(msg)
-        # The parameter follows the simulation (rho as the tuner last set it; no callback is registered yet).
-        self.set_parameters([rclpy.parameter.Parameter("rho", value=sim.rho)])
+        # The parameters follow the simulation (as the tuner last set them; no callback is registered yet).
+        self.set_parameters([rclpy.parameter.Parameter(name, value=sim.parameter(name))
+                             for name, t in TUNABLES.items() if t.owner == "fc_sim_node"])
         self._resumed = True
         self.get_logger().info(f"resumed from {path} at t={sim.now:g} s")
         return sim
@@ -363,7 +367,7 @@ class SimNode(Node):
         self._status_pub.publish(station_status_msg(t_s, self.sim.station_states()))
 
     def _publish_floor(self, t_s: float) -> None:
-        self._floor_pub.publish(floor_msg(self.sim, t_s))
+        self._floor_pub.publish(floor_msg(t_s, self.sim))
 
     def run(self) -> None:
         """Run to ``duration_s`` (or until a stop signal), then publish the summary."""

@@ -38,9 +38,9 @@ class RunSchedule:
         saved = saved or {}
         self.end_s, self.clock_period_s = end_s, clock_period_s
         self.sync_period_s, self.view_period_s = sync_period_s, view_period_s
-        self.next_clock = float(saved.get("next_clock") or clock_period_s)
-        self.next_sync = float(saved.get("next_sync") or sync_period_s) if sync_period_s else math.inf
-        self.next_view = float(saved.get("next_view") or 0.0) if view_period_s else math.inf
+        self.next_clock = _saved(saved, "next_clock", clock_period_s)
+        self.next_sync = _saved(saved, "next_sync", sync_period_s) if sync_period_s else math.inf
+        self.next_view = _saved(saved, "next_view", 0.0) if view_period_s else math.inf
 
     def target(self) -> float:
         """The next instant to run to."""
@@ -68,3 +68,8 @@ class RunSchedule:
         """The schedule's state for a checkpoint."""
         return {"next_clock": self.next_clock, "next_sync": self.next_sync if self.sync_period_s else None,
                 "next_view": self.next_view if self.view_period_s else None}
+
+
+def _saved(saved: Mapping[str, float | None], key: str, default: float) -> float:
+    value = saved.get(key)
+    return float(default if value is None else value)

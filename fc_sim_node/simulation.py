@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import random
+from collections.abc import Callable
 from typing import Any
 
 from fc_digout.plan import FREE
@@ -151,10 +152,18 @@ class Simulation:
         """Set tunable ``name`` (fc_tunables, owner fc_sim_node) from now
         on: the in-process setter and the node's. KeyError for a name the
         simulator does not own; the setter's ValueError for a bad value."""
-        setters = {"rho": self.set_rho}
-        if name not in setters:
-            raise KeyError(f"the simulator owns no tunable parameter {name!r}; it owns {', '.join(setters)}")
-        setters[name](value)
+        self._tunable(name)[1](value)
+
+    def parameter(self, name: str) -> float:
+        """The value of tunable ``name`` in force; KeyError as :meth:`set_parameter`."""
+        return self._tunable(name)[0]()
+
+    def _tunable(self, name: str) -> tuple[Callable[[], float], Callable[[float], None]]:
+        """The getter and setter of each tunable the simulator owns: a new one is a case here."""
+        owned = {"rho": (lambda: self.rho, self.set_rho)}
+        if name not in owned:
+            raise KeyError(f"the simulator owns no tunable parameter {name!r}; it owns {', '.join(owned)}")
+        return owned[name]
 
     def set_station_online(self, station_id: str, online: bool) -> None:
         """Log a station on or off; KeyError on an unknown id.

@@ -17,8 +17,9 @@ reads the row:
   (:func:`fc_harness.inprocess.run`: the planner's cost weights by name, the
   simulator's :meth:`fc_sim_node.simulation.Simulation.set_parameter`).
 
-Adding a tuned parameter is a row here plus, for a simulator parameter, its
-case in ``Simulation.set_parameter``. This package is pure Python, below
+Adding a tuned parameter is a row here, ``tunable_spec(TUNABLES[name])`` in
+its owner node's ``PARAMS`` (a new parameter of that node), and, for one the
+simulator owns, its getter and setter in ``Simulation._tunable``. This package is pure Python, below
 every other: the cores and the in-process mode read it without ROS.
 """
 

@@ -42,7 +42,7 @@ class Client:
         while True:
             try:
                 self.ws = websockets_sync.connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"],
-                                                  open_timeout=2.0)
+                                                  open_timeout=2.0, legacy=True)
                 break
             except OSError:
                 assert time.monotonic() < deadline, "the bridge never listened"
@@ -167,17 +167,27 @@ def test_parameters_are_set_through_the_nodes_service_and_refusals_keep_the_reas
         time.sleep(0.2)
     got = client.answer("parameterValues", f"g{i}")["parameters"]
     assert got == [{"name": name, "value": 8.0, "type": "float64"}]
+    client.send({"op": "subscribeParameterUpdates", "parameterNames": [name]})
     client.send({"op": "setParameters", "parameters": [{"name": name, "value": 5.5, "type": "float64"}],
                  "id": "s1"})
-    assert client.answer("parameterValues", "s1")["parameters"][0]["value"] == 5.5
+    assert client.answer("parameterValues", "s1")["parameters"][0]["value"] == 8.0  # at once: the value in force
+    client.pump(lambda: _update(client, name, 5.5))  # then the planner's answer
     assert _planner_gamma(graph) == 5.5, "set on the planner itself"
+    n = len(client.texts)
     client.send({"op": "setParameters", "parameters": [{"name": name, "value": 99.0, "type": "float64"}],
                  "id": "s2"})
-    assert client.answer("parameterValues", "s2")["parameters"][0]["value"] == 5.5
-    status = client.pump(lambda: next((m for m in client.texts if m.get("op") == "status"), None))
+    status = client.pump(lambda: next((m for m in client.texts[n:] if m.get("op") == "status"), None))
     assert status["level"] == 2 and status["message"].startswith(f"{name}: ")
     assert "out of range Min: 0.0, Max: 20.0, value: 99.0" in status["message"]  # the planner's own reason
+    client.pump(lambda: _update(client, name, 5.5, since=n))  # the old value again
     assert _planner_gamma(graph) == 5.5
+
+
+def _update(client: Client, name: str, value: float, since: int = 0) -> bool:
+    """A parameter update (no request id) of ``name`` to ``value`` came in."""
+    return any(m.get("op") == "parameterValues" and "id" not in m and
+               any(p["name"] == name and p["value"] == value for p in m["parameters"])
+               for m in client.texts[since:])
 
 
 def test_bad_client_input_is_refused_and_the_graph_never_notices(graph):
@@ -282,3 +292,59 @@ def test_fc_run_foxglove_serves_the_running_graph(tmp_path):
         run.kill()
     assert run.returncode == 0, err
     assert f"Foxglove: open ws://127.0.0.1:{port}" in out
+
+
+SLOW_NODE = """
+import time, rclpy
+from rcl_interfaces.msg import SetParametersResult
+rclpy.init()
+node = rclpy.create_node("slow_node")
+node.declare_parameter("x", 1.0)
+def slow(params):
+    time.sleep(3.0)
+    return SetParametersResult(successful=True)
+node.add_on_set_parameters_callback(slow)
+rclpy.spin(node)
+"""
+
+
+def test_a_slow_set_holds_up_no_data(rclpy_context, tmp_path):
+    """While a node takes 3 s to answer a set, the client's data keeps coming."""
+    import rclpy
+
+    from msgs_schema.msg import Throughput
+
+    port = _free_port()
+    procs = [subprocess.Popen([sys.executable, "-c", SLOW_NODE]),
+             subprocess.Popen([sys.executable, "-m", "fc_foxglove.node", "--ros-args", "-p", f"port:={port}",
+                               "-p", "discovery_period_s:=0.1", "-p", "parameter_nodes:=[slow_node]"])]
+    node = rclpy.create_node("foxglove_slow_test", context=rclpy_context)
+    pub = node.create_publisher(Throughput, "/throughput", 10)
+    try:
+        client = Client(port)
+        for i in range(100):
+            pub.publish(Throughput(completed=i))
+            client.send({"op": "getParameters", "parameterNames": ["/slow_node.x"], "id": f"g{i}"})
+            if client.answer("parameterValues", f"g{i}")["parameters"] and client.channels.get("/throughput"):
+                break
+            time.sleep(0.2)
+        ch = client.channels["/throughput"]
+        client.send({"op": "subscribe", "subscriptions": [{"id": 5, "channelId": ch["id"]}]})
+        client.send({"op": "subscribeParameterUpdates", "parameterNames": ["/slow_node.x"]})
+        client.send({"op": "setParameters", "parameters": [{"name": "/slow_node.x", "value": 2.0, "type": "float64"}],
+                     "id": "s"})
+        t0 = time.monotonic()
+        client.answer("parameterValues", "s")
+        assert time.monotonic() - t0 < 1.0, "answered at once, not after the node's 3 s"
+        start = len([f for f in client.frames if f[0] == 5])
+        deadline = time.monotonic() + 2.5  # the node is still busy with the set meanwhile
+        while time.monotonic() < deadline:
+            pub.publish(Throughput(completed=7))
+            client.pump(functools.partial(lambda d: time.monotonic() > d, time.monotonic() + 0.1))
+        assert len([f for f in client.frames if f[0] == 5]) - start >= 10, "data kept coming during the set"
+        client.pump(lambda: _update(client, "/slow_node.x", 2.0), timeout_s=10.0)
+    finally:
+        for p in procs:
+            p.terminate()
+            p.wait(10)
+        node.destroy_node()

@@ -68,12 +68,13 @@ def test_ranges_beyond_what_the_owner_accepts_are_refused_everywhere():
 def test_the_simulator_sets_only_the_tunables_it_owns():
     sim = Simulation(build_floor(GOOD, "tiny.yaml"), SimConfig(robots=2, seed=1), lambda request: None)
     sim.set_parameter("rho", 3.0)
-    assert sim.rho == 3.0
+    assert sim.rho == sim.parameter("rho") == 3.0
     with pytest.raises(KeyError, match="owns no tunable parameter 'gamma'"):
         sim.set_parameter("gamma", 3.0)
     owned = {n for n, t in TUNABLES.items() if t.owner == "fc_sim_node"}
-    for name in owned:  # every simulator-owned row has a setter
+    for name in owned:  # every simulator-owned row has a getter and a setter
         sim.set_parameter(name, TUNABLES[name].default)
+        assert sim.parameter(name) == TUNABLES[name].default
 
 
 def test_alpha_is_tuned_in_process_through_the_planners_weights(tmp_path, monkeypatch):
