@@ -7,8 +7,8 @@ import json
 import pytest
 import yaml
 from helpers.floors import GOOD
+from helpers.runs import saved_config
 
-from esc_tuner_node.esc import EscSettings
 from fc_harness import experiments, study, sweeps
 from fc_harness.inprocess import MODEL_VERSION, SIM_SET_BY_HARNESS, RunSpec, parse_sim_overrides, run, sim_config
 from fc_sim_node.config import SimConfig
@@ -150,11 +150,7 @@ def test_transfer_grid_is_normalised_on_map1s_range(tmp_path, captured):
 
 def test_a_saved_run_is_reused_only_for_the_same_settings(tmp_path):
     spec = RunSpec(hours=0.1, seed=2)
-    # what run() saves: the resolved spec, with the ranges in use and run facts
-    ranges = {n: list(r) for n, r in spec.tuning_ranges().items() if n in spec.tuned}
-    config = {**json.loads(json.dumps(dataclasses.asdict(spec.resolved()))), "wall_s": 1.0, "mode": "in-process",
-              "model_version": MODEL_VERSION, "ranges": ranges,
-              "esc_settings": json.loads(json.dumps(dataclasses.asdict(EscSettings())))}
+    config = saved_config(spec)  # what run() saves
     assert study.saved_matches({"config": config}, spec)
     # a tuned run saved under other law defaults (the first-window nominal), or before they were saved
     first_window = {**config, "esc_settings": {**config["esc_settings"], "nominal_windows": 1}}

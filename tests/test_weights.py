@@ -4,18 +4,17 @@ fc-run and the range tool."""
 
 import copy
 import dataclasses
-import json
 import math
 
 import pytest
 import yaml
 from helpers.floors import GOOD
+from helpers.runs import saved_config
 from test_tuning_ranges import SMALL5
 
-from esc_tuner_node.esc import EscSettings
 from fc_harness import inprocess, study
 from fc_harness import run as fc_run
-from fc_harness.inprocess import MODEL_VERSION, RunSpec, run
+from fc_harness.inprocess import RunSpec, run
 from fc_harness.weights import WEIGHTS, plan_weights
 from fc_sim_node.config import SimConfig
 from fc_sim_node.floor import build_floor, load_floor
@@ -97,9 +96,7 @@ def test_run_spec_weights_seconds_plans_with_the_kinematics_seconds(monkeypatch,
 def test_runs_saved_before_weights_existed_are_count_runs():
     spec = RunSpec(hours=0.1, seed=2)
     assert spec.weights == "count"
-    config = {**json.loads(json.dumps(dataclasses.asdict(spec.resolved()))), "wall_s": 1.0, "mode": "in-process",
-              "model_version": MODEL_VERSION, "ranges": {n: list(r) for n, r in spec.tuning_ranges().items()},
-              "esc_settings": json.loads(json.dumps(dataclasses.asdict(EscSettings())))}
+    config = saved_config(spec)  # what run() saves
     older = {k: v for k, v in config.items() if k != "weights"}  # saved before the field
     assert study.saved_matches({"config": older}, spec)
     assert study.saved_matches({"config": config}, spec)
