@@ -10,7 +10,7 @@ import pickle
 
 import pytest
 from helpers.planners import greedy_plan
-from test_sim_golden import CASES
+from helpers.sim import CASES
 
 from fc_digout.plan import CostWeights
 from fc_sim_node import checkpoint, invariants

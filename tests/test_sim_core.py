@@ -1,14 +1,14 @@
 """Simulation behaviour on small floors with the test-local greedy planner."""
 
-import copy
 import functools
 import json
 import math
 import random
 
 import pytest
-from helpers.floors import GOOD
-from helpers.planners import failing_planner, greedy_plan
+from helpers.floors import SMALL
+from helpers.planners import failing_planner
+from helpers.sim import planner, run_checked
 
 from fc_digout.plan import CostWeights, Plan, PlanStatus
 from fc_sim_node import invariants
@@ -17,25 +17,11 @@ from fc_sim_node.floor import FloorError, build_floor, load_floor
 from fc_sim_node.simulation import STATE_NAMES, SimConfig, Simulation, rq4_events
 from planner_node.search import plan_digout
 
-SMALL = copy.deepcopy(GOOD)
-SMALL["blocks"].update(rows=3, cols=4)
-SMALL["floor"].update(width_cells=22, height_cells=19)
-SMALL["stations"]["list"] = [{"id": f"S{i}", "position": [3 + 5 * i, 0]} for i in range(4)]
-
 
 def small_floor():
     return build_floor(SMALL, "small.yaml")
 
 
-def planner(gamma):
-    return functools.partial(greedy_plan, weights=CostWeights(gamma=gamma))
-
-
-def run_checked(sim, t_end):
-    """Advance event time by event time, checking invariants after each."""
-    while sim.next_event_time() <= t_end:
-        sim.run_until(sim.next_event_time())
-        invariants.check(sim)
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])

@@ -16,7 +16,6 @@ all equal; a deliberate model change rewrites the file
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import functools
 import gzip
@@ -25,8 +24,8 @@ import pathlib
 import sys
 
 import pytest
-from helpers.floors import GOOD
 from helpers.planners import failing_planner, greedy_plan
+from helpers.sim import CASES
 
 from fc_digout.plan import CostWeights
 from fc_sim_node.floor import build_floor
@@ -34,32 +33,8 @@ from fc_sim_node.simulation import SimConfig, Simulation
 
 GOLDEN = pathlib.Path(__file__).with_name("data") / "sim_golden.json.gz"
 
-SMALL = copy.deepcopy(GOOD)
-SMALL["blocks"].update(rows=3, cols=4)
-SMALL["floor"].update(width_cells=22, height_cells=19)
-SMALL["stations"]["list"] = [{"id": f"S{i}", "position": [3 + 5 * i, 0]} for i in range(4)]
-DENSE = copy.deepcopy(SMALL)
-DENSE["blocks"]["storage_density"] = 0.89   # one free cell per block: shuffled put-aways
 
 
-# name: (map, SimConfig fields, planner, {time: rho set then}, end time)
-CASES = {
-    "logout_login_rho": (SMALL, dict(robots=14, seed=3, rho=2.0, events=[
-        {"t_s": 900.0, "kind": "logout", "fraction": 0.5}, {"t_s": 1800.0, "kind": "login"}]),
-        1.0, {1200.0: 3.5}, 3600.0),
-    "failing_planner": (SMALL, dict(robots=20, seed=1, rho=2.0, events=[
-        {"t_s": 600.0, "kind": "logout", "fraction": 1.0}, {"t_s": 700.0, "kind": "login", "fraction": 1.0}]),
-        None, {}, 1800.0),
-    "dense_shuffled_putaway": (DENSE, dict(robots=30, seed=2, rho=3.0), 2.0, {}, 3000.0),
-    "congested_deadlock_backoff": (SMALL, dict(robots=60, seed=5, rho=6.0, deadlock_timeout_s=30.0), 0.0, {}, 2400.0),
-}
-# The same runs in the model before the storage options (edge put-away on a
-# random floor, a pod on its way in holding its whole block), and in the
-# model before unladen robots used the lanes and shuffles took a helper.
-EDGE = dict(putaway="edge", block_conflicts="block", initial_floor="random", aging_s=0.0)
-CASES.update({f"edge_{name}": (doc, dict(fields, **EDGE), *rest) for name, (doc, fields, *rest) in list(CASES.items())})
-CASES.update({f"legacy_{name}": (doc, dict(fields, unladen_in_lanes=False, shuffle_helpers=False, **EDGE), *rest)
-              for name, (doc, fields, *rest) in CASES.items() if not name.startswith("edge_")})
 
 
 def run_case(name: str) -> dict:

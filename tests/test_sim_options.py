@@ -2,8 +2,8 @@
 cell conflicts inside a block, and their validation."""
 
 import pytest
-from test_sim_core import SMALL, planner, run_checked
-from test_sim_golden import DENSE
+from helpers.floors import DENSE, SMALL
+from helpers.sim import EDGE, planner, run_checked
 
 from fc_digout.plan import ActionType
 from fc_sim_node import invariants
@@ -17,7 +17,6 @@ from fc_sim_node.simulation import SimConfig, Simulation
 LIFT, SLIDE, LOWER = ActionType.LIFT, ActionType.SLIDE, ActionType.LOWER
 KIN = Kinematics(1.2, 1.5, 1.0, 2.0, 1.5, 1.5)
 # Shuffled put-aways happen once no block has a free edge cell: on the edge put-away's floors.
-EDGE = dict(putaway="edge", block_conflicts="block", initial_floor="random", aging_s=0.0)
 
 
 def watch_unladen_in_lanes(sim, t_end):

@@ -6,7 +6,7 @@ import json
 
 import pytest
 import yaml
-from helpers.floors import GOOD
+from helpers.floors import GOOD, SMALL5
 
 from esc_tuner_node.tuned import builtin_parameters, builtin_ranges, default_initial
 from fc_harness import run as fc_run
@@ -257,14 +257,6 @@ def test_rho_range_from_the_floor():
 
 
 # --- the tool on a tiny floor with 5 x 5 blocks -------------------------------------
-SMALL5 = {
-    "name": "small5", "robots": 12,
-    "floor": {"width_cells": 16, "height_cells": 17},
-    "blocks": {"size_cells": 5, "rows": 2, "cols": 2, "origin_cells": [2, 3], "lane_cells": 2,
-               "storage_density": 0.8},
-    "stations": {"nominal_queue": 2, "queue_cells": 3,
-                 "list": [{"id": "A", "position": [2, 0]}, {"id": "B", "position": [9, 0]}]},
-}
 
 
 def test_the_range_tool_brackets_the_transition_of_the_plans_the_floor_asks_for(tmp_path):

@@ -8,9 +8,8 @@ import math
 
 import pytest
 import yaml
-from helpers.floors import GOOD
+from helpers.floors import GOOD, SMALL5
 from helpers.runs import saved_config
-from test_tuning_ranges import SMALL5
 
 from fc_harness import inprocess, study
 from fc_harness import run as fc_run
