@@ -16,9 +16,9 @@ import sys
 import time
 
 import pytest
+from helpers.bag_nodes import wait_for
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message, serialize_message
-from test_bag_ros import _wait_for
 
 from fc_bag import cli
 from fc_bag import metadata as md
@@ -326,7 +326,7 @@ def test_sigkill_then_append_continues_the_bag(tmp_path, rclpy_context, capsys):
 
     first = _spawn_recorder(bag_dir)
     try:
-        _wait_for(lambda: throughput.get_subscription_count() >= 1 and _flushed(bag_dir, "/latched") == 1,
+        wait_for(lambda: throughput.get_subscription_count() >= 1 and _flushed(bag_dir, "/latched") == 1,
                   first, "first recorder never subscribed")
         publish_until(20, first)
         first.send_signal(signal.SIGKILL)
@@ -340,8 +340,8 @@ def test_sigkill_then_append_continues_the_bag(tmp_path, rclpy_context, capsys):
     second = _spawn_recorder(bag_dir, "--append")
     try:
         # the respawned recorder gets the transient-local history again
-        _wait_for(lambda: _flushed(bag_dir, "/latched") == 2, second, "second recorder never subscribed")
-        _wait_for(lambda: throughput.get_subscription_count() >= 1, second, "no /throughput subscription")
+        wait_for(lambda: _flushed(bag_dir, "/latched") == 2, second, "second recorder never subscribed")
+        wait_for(lambda: throughput.get_subscription_count() >= 1, second, "no /throughput subscription")
         target = _flushed(bag_dir, "/throughput") + 20
         publish_until(target, second)
         second.send_signal(signal.SIGTERM)

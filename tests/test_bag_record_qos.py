@@ -5,8 +5,8 @@ import signal
 import time
 
 import pytest
+from helpers.bag_nodes import log_times, spawn_module, wait_for
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from test_bag_ros import _log_times, _spawn, _wait_for
 
 from fc_bag import metadata as md
 from fc_bag.reader import Bag
@@ -26,22 +26,22 @@ def test_clock_subscribed_before_its_publisher_is_recorded_with_its_qos(tmp_path
 
     bag_dir = tmp_path / "bag"
     node = Node("qos_test_clock", context=rclpy_context)
-    process = _spawn("fc_bag.recorder", "--out", bag_dir, "--topics", "/clock:rosgraph_msgs/msg/Clock")
+    process = spawn_module("fc_bag.recorder", "--out", bag_dir, "--topics", "/clock:rosgraph_msgs/msg/Clock")
     try:
-        _wait_for(lambda: node.count_subscribers("/clock") >= 1, process, "recorder never subscribed")
-        _wait_for(lambda: bag_dir.joinpath(md.METADATA_FILE).is_file(), process, "no metadata.yaml")
+        wait_for(lambda: node.count_subscribers("/clock") >= 1, process, "recorder never subscribed")
+        wait_for(lambda: bag_dir.joinpath(md.METADATA_FILE).is_file(), process, "no metadata.yaml")
         assert "/clock" not in _bag_topics(bag_dir)  # no publisher yet: not in the bag yet
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
         publisher = node.create_publisher(Clock, "/clock", qos)
         # The publisher is seen before any message is sent: the topic enters the bag with its QoS.
-        _wait_for(lambda: "/clock" in _bag_topics(bag_dir), process, "/clock never entered the bag")
+        wait_for(lambda: "/clock" in _bag_topics(bag_dir), process, "/clock never entered the bag")
         assert _bag_topics(bag_dir)["/clock"]["message_count"] == 0
-        _wait_for(lambda: publisher.get_subscription_count() >= 1, process, "recorder never matched")
+        wait_for(lambda: publisher.get_subscription_count() >= 1, process, "recorder never matched")
         for i in range(1, 6):
             publisher.publish(Clock(clock=Time(sec=i)))
             time.sleep(0.02)
-        _wait_for(lambda: len(_log_times(bag_dir, "/clock")) == 5, process, "not every /clock recorded")
+        wait_for(lambda: len(log_times(bag_dir, "/clock")) == 5, process, "not every /clock recorded")
         process.send_signal(signal.SIGINT)
         _, err = process.communicate(timeout=15)
     finally:

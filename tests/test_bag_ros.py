@@ -5,11 +5,10 @@ Measurements (SIGKILL loss, replay speed) are printed: run with ``-s`` to see th
 
 import re
 import signal
-import subprocess
-import sys
 import time
 
 import pytest
+from helpers.bag_nodes import log_times, spawn_module, wait_for
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
@@ -24,28 +23,10 @@ RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 RATE_HZ = 200.0
 
 
-def _spawn(module, *args):
-    """The installed ``module`` as a process (``-P``: never the checkout's copy)."""
-    return subprocess.Popen([sys.executable, "-P", "-m", module, *map(str, args)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def _wait_for(condition, process, what, timeout_s=20.0):
-    """Poll ``condition()`` until it holds; fail with ``what`` after ``timeout_s`` or if ``process`` exits."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        assert process.poll() is None, process.communicate()
-        assert time.monotonic() < deadline, what
-        time.sleep(0.05)
-
-
 def _wait_for_subscriber(publisher, process):
-    _wait_for(lambda: publisher.get_subscription_count() >= 1, process, "recorder never subscribed")
+    wait_for(lambda: publisher.get_subscription_count() >= 1, process, "recorder never subscribed")
 
 
-def _log_times(bag_dir, topic):
-    """Log times of the ``topic`` messages the recorder has flushed to its open bag so far."""
-    return [m.log_time_ns for m in Bag(bag_dir).messages([topic])]
 
 
 def _publish_series(publisher, count, rate_hz=RATE_HZ):
@@ -73,7 +54,7 @@ def throughput_publisher(rclpy_context):
 
 
 def _recorder(bag_dir):
-    return _spawn("fc_bag.recorder", "--out", bag_dir, "--topics",
+    return spawn_module("fc_bag.recorder", "--out", bag_dir, "--topics",
                   "/throughput:msgs_schema/msg/Throughput")
 
 
@@ -114,7 +95,7 @@ def test_sigterm_closes_bag_with_every_message(tmp_path, throughput_publisher):
     try:
         _wait_for_subscriber(throughput_publisher, process)
         _publish_series(throughput_publisher, 300)
-        _wait_for(lambda: len(_log_times(bag_dir, "/throughput")) == 300, process, "not every message recorded")
+        wait_for(lambda: len(log_times(bag_dir, "/throughput")) == 300, process, "not every message recorded")
         process.send_signal(signal.SIGTERM)
         out, err = process.communicate(timeout=15)
     finally:
@@ -167,7 +148,7 @@ def _collect_replay(rclpy_context, bag_dir, *args, expected):
                              lambda m: events.append(m) if m.node == "/x" else None, RELIABLE)
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
-    process = _spawn("fc_bag.player", bag_dir, "--wait-for-subscribers-s", "20",
+    process = spawn_module("fc_bag.player", bag_dir, "--wait-for-subscribers-s", "20",
                      "--delay-s", "0.5", *args)
     end_ns = Bag(bag_dir).info.end_ns  # the clock is published at each message's log time before it
 
@@ -227,9 +208,9 @@ def _set_recorder_clock(clock_pub, bag_dir, process, sec):
 
     def reached():
         clock_pub.publish(Clock(clock=Time(sec=sec)))
-        return sec * 10**9 in _log_times(bag_dir, "/clock")
+        return sec * 10**9 in log_times(bag_dir, "/clock")
 
-    _wait_for(reached, process, f"the recorder's clock never read {sec} s")
+    wait_for(reached, process, f"the recorder's clock never read {sec} s")
 
 
 def test_record_all_in_sim_time(tmp_path, rclpy_context, throughput_publisher):
@@ -241,14 +222,14 @@ def test_record_all_in_sim_time(tmp_path, rclpy_context, throughput_publisher):
     node = Node("bag_test_clock", context=rclpy_context)
     clock_pub = node.create_publisher(Clock, "/clock", 10)
     bag_dir = tmp_path / "all"
-    process = _spawn("fc_bag.recorder", "--out", bag_dir, "--all", "--use-sim-time", "--flush-period-s", "0.1")
+    process = spawn_module("fc_bag.recorder", "--out", bag_dir, "--all", "--use-sim-time", "--flush-period-s", "0.1")
     seconds = (1001, 1002, 1003)
     try:
         _wait_for_subscriber(throughput_publisher, process)
         for i, sec in enumerate(seconds, start=1):
             _set_recorder_clock(clock_pub, bag_dir, process, sec)
             throughput_publisher.publish(Throughput(completed=i))
-            _wait_for(lambda i=i: len(_log_times(bag_dir, "/throughput")) == i, process, f"message {i} not recorded")
+            wait_for(lambda i=i: len(log_times(bag_dir, "/throughput")) == i, process, f"message {i} not recorded")
         process.send_signal(signal.SIGINT)
         process.communicate(timeout=15)
     finally:
@@ -259,7 +240,7 @@ def test_record_all_in_sim_time(tmp_path, rclpy_context, throughput_publisher):
     bag = Bag(bag_dir)
     assert {"/clock", "/throughput"} <= set(bag.info.topics)
     assert bag.info.topics["/throughput"].message_count == len(seconds)
-    assert _log_times(bag_dir, "/throughput") == [sec * 10**9 for sec in seconds]  # log time = sim time
+    assert log_times(bag_dir, "/throughput") == [sec * 10**9 for sec in seconds]  # log time = sim time
     qos = md.load_qos_profiles(bag.info.topics["/throughput"].offered_qos_profiles)
     assert qos and qos[0]["reliability"] == "reliable"
 
@@ -284,9 +265,9 @@ def test_the_recorder_reports_on_diagnostics_when_it_has_matched_every_publisher
             executor.spin_once(timeout_sec=0.05)
             return {kv.key: kv.value for kv in seen[-1].values} if seen else {}
 
-        _wait_for(lambda: values().get("ready") == "true", proc, "no status from the recorder")
+        wait_for(lambda: values().get("ready") == "true", proc, "no status from the recorder")
         publisher = node.create_publisher(Throughput, "/throughput", RELIABLE)
-        _wait_for(lambda: values().get("topics") == "/throughput" and values()["ready"] == "true", proc,
+        wait_for(lambda: values().get("topics") == "/throughput" and values()["ready"] == "true", proc,
                   "the recorder never reported /throughput matched")
         assert values()["file"] == str(tmp_path / "bag" / "bag_0.mcap") and values()["pid"] == str(proc.pid)
         assert publisher.get_subscription_count() == 1
