@@ -44,12 +44,12 @@ def start_tuner():
     stopped after the test, killed if it does not stop."""
     import subprocess
 
-    from test_esc_node import _tuner
+    from helpers.tuner_node import tuner_process
 
     started = []
 
     def start(state_file, extra=()):
-        started.append(_tuner(state_file, extra))
+        started.append(tuner_process(state_file, extra))
         return started[-1]
 
     yield start

@@ -6,71 +6,12 @@ from __future__ import annotations
 
 import math
 import signal
-import subprocess
-import sys
 import time
 
 import pytest
-from rcl_interfaces.msg import SetParametersResult
+from helpers.tuner_node import Floor, drain, tuner_process
 
 pytestmark = pytest.mark.ros
-
-
-def _tuner(state_file, extra=()):
-    params = {
-        "tuned": "[gamma]", "gamma.node": "stand_in", "gamma.lower": "0.0", "gamma.upper": "20.0",
-        "gamma.initial": "8.0", "dt_s": "60.0", "warmup_s": "0.0", "gain": "0.01", "nominal_windows": "1",
-        "state_file": str(state_file), **dict(extra),
-    }
-    cmd = [sys.executable, "-m", "esc_tuner_node.node", "--ros-args"]
-    for k, v in params.items():
-        if v is not None:  # None: leave the parameter at its default
-            cmd += ["-p", f"{k}:={v}"]
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-
-
-class Floor:
-    """The test's side of the graph: a node owning ``gamma`` (rejecting values
-    above 15) and a /throughput publisher; collects /esc/state."""
-
-    def __init__(self, ctx):
-        import rclpy
-
-        from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
-        from msgs_schema.msg import EscState, Throughput
-
-        self.node = rclpy.create_node("stand_in", context=ctx)
-        self.node.declare_parameter("gamma", 0.0)
-        self.node.add_on_set_parameters_callback(
-            lambda ps: SetParametersResult(successful=all(p.value <= 15.0 for p in ps), reason="too high"))
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
-        self.executor.add_node(self.node)
-        self.pub = self.node.create_publisher(Throughput, "/throughput", THROUGHPUT_QOS)
-        self.states = []
-        self.node.create_subscription(EscState, "/esc/state", self.states.append, LATCHED_QOS)
-        self.Throughput = Throughput
-
-    def spin_until(self, cond, timeout_s=20.0):
-        deadline = time.monotonic() + timeout_s
-        while not cond():
-            assert time.monotonic() < deadline, "timed out"
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def window(self, t_end, completed, rate=None, length_s=60.0, run_id=""):
-        from fc_ros.time import to_msg
-
-        msg = self.Throughput(window_start=to_msg(t_end - length_s), window_end=to_msg(t_end), completed=completed,
-                              rate_per_hour=float(completed * 60 if rate is None else rate), run_id=run_id)
-        self.pub.publish(msg)
-
-    def step(self, t_end, completed, run_id=""):
-        """Publish a window and wait for the tuner's state stamped at its end."""
-        self.window(t_end, completed, run_id=run_id)
-        self.spin_until(lambda: self.states and self.states[-1].header.stamp.sec == int(t_end))
-        return self.states[-1]
-
-    def gamma(self):
-        return self.node.get_parameter("gamma").value
 
 
 @pytest.fixture
@@ -109,7 +50,7 @@ def test_tuner_sets_publishes_ignores_bad_input_and_resumes(floor, start_tuner, 
     assert len(floor.states) == n + 1
     assert state.update_index == floor.states[-2].update_index + 1
     assert state.throughput == pytest.approx(70 * 60.0)
-    assert "ignoring" in _drain(tuner)
+    assert "ignoring" in drain(tuner)
 
     # SIGKILL, restart: it resumes where it was.
     before = floor.states[-1]
@@ -132,20 +73,6 @@ def test_tuner_sets_publishes_ignores_bad_input_and_resumes(floor, start_tuner, 
     assert abs(after.parameters[0].theta_hat - before.parameters[0].theta_hat) < 0.05
 
 
-def _drain(proc) -> str:
-    """What the tuner printed so far (it keeps running)."""
-    import os
-    import select
-
-    out = []
-    fd = proc.stdout.fileno()
-    os.set_blocking(fd, False)
-    while select.select([fd], [], [], 0.2)[0]:
-        chunk = proc.stdout.read()
-        if not chunk:
-            break
-        out.append(chunk)
-    return "".join(out)
 
 
 def test_passive_tuner_sets_nothing(floor, start_tuner, tmp_path):
@@ -198,7 +125,7 @@ def test_rejected_set_is_reported_and_the_tuner_goes_on(floor, start_tuner, tmp_
     assert all(s.parameters[0].applied_raw > 15.0 for s in rejected)
     assert floor.gamma() <= 15.0  # the stand-in kept its last accepted value
     assert len(floor.states) == 8  # every update published, rejected or not
-    assert "rejected: too high" in _drain(tuner)
+    assert "rejected: too high" in drain(tuner)
 
 
 def test_no_initial_value_starts_at_the_default_on_the_given_range(floor, start_tuner, tmp_path):
@@ -218,7 +145,7 @@ def test_a_tuner_with_a_run_id_takes_only_its_runs_windows_and_stamps_its_states
     second = floor.step(120.0, 81, run_id="run_a")
     assert second.update_index == 2 and second.throughput == pytest.approx(81 * 60.0)
     assert [s.header.stamp.sec for s in floor.states if s.update_index > 0] == [60, 120]
-    out = _drain(tuner)
+    out = drain(tuner)
     assert "ignoring /throughput of run 'run_b': this run is 'run_a'" in out
     assert out.count("ignoring /throughput of run 'run_b'") == 1, "one warning per foreign run"
 
@@ -228,7 +155,7 @@ def _wait_output(proc, text, timeout_s=20.0) -> str:
     out, deadline = "", time.monotonic() + timeout_s
     while text not in out:
         assert time.monotonic() < deadline, f"{text!r} not printed; got {out!r}"
-        out += _drain(proc)
+        out += drain(proc)
     return out
 
 
@@ -293,18 +220,18 @@ def test_ignore_lets_the_next_update_overwrite_the_operator(floor, start_tuner, 
 def test_the_tuners_own_sets_are_not_overrides(floor, start_tuner, tmp_path):
     tuner = _started(floor, start_tuner, tmp_path, "hold")
     assert all(s.parameters[0].set_ok for s in floor.states)
-    assert "someone else" not in _drain(tuner)
+    assert "someone else" not in drain(tuner)
 
 
 def test_recenter_is_refused_for_a_tuner_without_a_centre(tmp_path):
-    proc = _tuner(tmp_path / "esc.json", {"method": "bandit", "manual_override": "recenter"})
+    proc = tuner_process(tmp_path / "esc.json", {"method": "bandit", "manual_override": "recenter"})
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2
     assert "manual_override recenter needs a tuner with a centre (esc, spsa), not 'bandit'" in out
 
 
 def test_an_initial_value_its_node_rejects_stops_the_tuner_before_it_listens(floor, tmp_path):
-    proc = _tuner(tmp_path / "esc.json", {"gamma.initial": "18.0"})  # the stand-in takes at most 15
+    proc = tuner_process(tmp_path / "esc.json", {"gamma.initial": "18.0"})  # the stand-in takes at most 15
     floor.spin_until(lambda: proc.poll() is not None, timeout_s=60.0)  # the stand-in answers meanwhile
     out, _ = proc.communicate(timeout=10)
     assert proc.returncode == 2
@@ -314,7 +241,7 @@ def test_an_initial_value_its_node_rejects_stops_the_tuner_before_it_listens(flo
 
 def test_a_node_that_never_comes_stops_the_tuner_naming_its_service(tmp_path):
     t0 = time.monotonic()
-    proc = _tuner(tmp_path / "esc.json", {"gamma.node": "nobody", "set_timeout_s": "1.0"})
+    proc = tuner_process(tmp_path / "esc.json", {"gamma.node": "nobody", "set_timeout_s": "1.0"})
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2
     assert "esc_tuner_node: setting nobody/gamma failed: /nobody/set_parameters is not available" in out

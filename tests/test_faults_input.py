@@ -18,7 +18,7 @@ import sys
 import time
 
 import pytest
-from test_esc_node import Floor, _drain, _tuner
+from helpers.tuner_node import Floor, drain, tuner_process
 
 from esc_tuner_node.esc import EscSettings, ExtremumSeeker, TunedParameter
 from esc_tuner_node.intake import RATE_MARGIN, WindowIntake
@@ -262,7 +262,7 @@ def test_tuner_refuses_windows_after_sim_time_overlapping_or_impossible(sim_floo
     assert second.update_index == 2 and second.throughput == pytest.approx(81 * 60.0)
     sim_floor.spin_until(lambda: json.loads(state_file.read_text())["state"]["t_k_s"] == 120.0)  # saved after
     assert json.loads(state_file.read_text())["state"]["y_nom"] == pytest.approx(80 * 60.0)
-    out = _drain(tuner)
+    out = drain(tuner)
     assert out.count("after sim time") == 2 and "overlaps" in out and "pick capacity" in out
 
 
@@ -276,7 +276,7 @@ def test_a_long_gap_in_the_windows_is_skipped_in_one_hold(sim_floor, start_tuner
     sim_floor.spin_until(lambda: sim_floor.states and sim_floor.states[-1].header.stamp.sec == int(t_end))
     last = sim_floor.states[-1]
     assert last.update_index == 1667 and last.parameters[0].set_ok
-    out = _drain(tuner)
+    out = drain(tuner)
     assert "1666 updates skipped in one hold" in out and out.count("held") <= MAX_HELD_REPLAY
 
 
@@ -290,7 +290,7 @@ def test_an_overflowing_step_holds_and_saves_nothing(sim_floor, start_tuner, tmp
     assert not p.set_ok and "law step refused" in p.reason and "overflows" in p.reason
     assert p.theta_hat == pytest.approx(0.4) and sim_floor.gamma() == 8.0
     assert not state_file.exists()
-    assert "held: law step at t=0 s overflows" in _drain(tuner)
+    assert "held: law step at t=0 s overflows" in drain(tuner)
 
 
 @pytest.mark.ros
@@ -300,7 +300,7 @@ def test_tuner_refuses_to_start_on_a_bad_state_file(tmp_path):
     d["params"][0]["node"] = "stand_in"
     d["state"]["y_nom"] = 0.0
     state_file.write_text(json.dumps(d))
-    proc = _tuner(state_file, {"set_timeout_s": "1.0"})
+    proc = tuner_process(state_file, {"set_timeout_s": "1.0"})
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2
     assert out.strip().splitlines() == [f"esc_tuner_node: cannot resume from {state_file}: malformed ESC state: "

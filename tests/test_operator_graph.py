@@ -8,7 +8,7 @@ import os
 import time
 
 import pytest
-from test_faults_graph import Run
+from helpers.fc_run import Run
 
 from fc_harness import cli
 

@@ -28,7 +28,7 @@ def _params(integer=False, b0=2.0):
             TunedParameter("n", "b", 0.5, 5.0, b0, TUNABLES["rho"].omega)]
 
 
-def _tuner(method, **kwargs):
+def tuner_process(method, **kwargs):
     return make_tuner(method, _params(**kwargs), EscSettings(nominal_windows=1), seed=1, oracle=ORACLE)
 
 
@@ -53,7 +53,7 @@ def _distance(tuner):
 
 @pytest.mark.parametrize("method", LEARNING)
 def test_each_learning_method_moves_toward_the_optimum(method):
-    tuner = _tuner(method)
+    tuner = tuner_process(method)
     before = _distance(tuner)
     _drive(tuner, 120, np.random.default_rng(0))
     assert before == pytest.approx(0.302, abs=1e-3)
@@ -62,7 +62,7 @@ def test_each_learning_method_moves_toward_the_optimum(method):
 
 @pytest.mark.parametrize("method", ("fixed", "oracle"))
 def test_fixed_and_oracle_stay_put(method):
-    tuner = _tuner(method)
+    tuner = tuner_process(method)
     first = tuner.applied()
     trace = _drive(tuner, 20, np.random.default_rng(0))
     assert all([s.applied_raw for s in states] == first for states in trace)
@@ -72,7 +72,7 @@ def test_fixed_and_oracle_stay_put(method):
 @pytest.mark.parametrize("method", METHODS)
 def test_bounds_are_respected_and_integers_rounded(method):
     # The optimum lies outside the box, past the corner theta_0 starts near.
-    tuner = _tuner(method, integer=True, b0=4.9)
+    tuner = tuner_process(method, integer=True, b0=4.9)
     for states in _drive(tuner, 60, np.random.default_rng(0), optimum=(1.5, 1.5)):
         for s in states:
             assert 0.0 <= s.applied <= 1.0 and s.lower <= s.applied_raw <= s.upper
@@ -85,7 +85,7 @@ def _without_time(d):
 
 @pytest.mark.parametrize("method", METHODS)
 def test_a_missing_window_holds_and_bad_throughput_is_refused(method):
-    tuner = _tuner(method)
+    tuner = tuner_process(method)
     _drive(tuner, 15, np.random.default_rng(0))
     before = tuner.to_dict()
     theta = [s.theta_hat for s in tuner.states()]
@@ -102,7 +102,7 @@ def test_a_missing_window_holds_and_bad_throughput_is_refused(method):
 @pytest.mark.parametrize("method", METHODS)
 def test_resume_from_the_state_is_exact(method):
     rng = np.random.default_rng(0)
-    tuner = _tuner(method, integer=True)
+    tuner = tuner_process(method, integer=True)
     _drive(tuner, 17, rng)  # odd: spsa resumes between the two halves of a pair
     resumed = tuner_from_dict(json.loads(json.dumps(tuner.to_dict())), method, ["a", "b"])
     ys = [900.0 + 10.0 * math.sin(k) for k in range(12)]
@@ -112,15 +112,15 @@ def test_resume_from_the_state_is_exact(method):
 
 
 def test_a_state_of_another_method_is_refused():
-    state = _tuner("spsa").to_dict()
+    state = tuner_process("spsa").to_dict()
     with pytest.raises(ValueError, match="written by method 'spsa', not 'bo'"):
         tuner_from_dict(state, "bo")
     with pytest.raises(ValueError, match="written by method 'esc', not 'spsa'"):
-        tuner_from_dict(_tuner("esc").to_dict(), "spsa")
+        tuner_from_dict(tuner_process("esc").to_dict(), "spsa")
 
 
 def test_spsa_perturbation_pairs_alternate():
-    tuner = _tuner("spsa")
+    tuner = tuner_process("spsa")
     trace = _drive(tuner, 1 + 12, np.random.default_rng(0))[1:]  # the intervals from 600 s: after warm-up
     for plus, minus in zip(trace[0::2], trace[1::2]):
         for p, m in zip(plus, minus):
@@ -130,7 +130,7 @@ def test_spsa_perturbation_pairs_alternate():
 
 
 def test_bo_keeps_a_window_of_the_latest_observations():
-    tuner = _tuner("bo")
+    tuner = tuner_process("bo")
     applied = [[s.applied for s in states] for states in _drive(tuner, 2 + bo.WINDOW + 6, np.random.default_rng(0))]
     kept = tuner.observations
     assert len(kept) == bo.WINDOW
@@ -176,7 +176,7 @@ def test_an_in_process_run_works_for_every_method(tiny, method):
 
 @pytest.mark.ros
 def test_the_node_runs_spsa_and_refuses_an_unknown_method(rclpy_context, start_tuner, tmp_path):
-    from test_esc_node import Floor
+    from helpers.tuner_node import Floor
 
     floor = Floor(rclpy_context)
     try:
@@ -204,7 +204,7 @@ def test_the_node_runs_spsa_and_refuses_an_unknown_method(rclpy_context, start_t
 
 @pytest.mark.parametrize("method", ["esc", "spsa"])
 def test_recenter_moves_the_estimate_to_an_operators_value_and_round_trips(method):
-    tuner = _tuner(method)
+    tuner = tuner_process(method)
     rng = np.random.default_rng(3)
     _drive(tuner, 20, rng)
     states = tuner.recenter("a", 5.0)
@@ -220,7 +220,7 @@ def test_recenter_moves_the_estimate_to_an_operators_value_and_round_trips(metho
 
 @pytest.mark.parametrize("method", ["bo", "bandit", "fixed", "oracle"])
 def test_recenter_is_refused_by_a_tuner_without_a_centre(method):
-    tuner = _tuner(method)
+    tuner = tuner_process(method)
     assert not tuner.recenters
     with pytest.raises(ValueError, match="no estimate to recenter"):
         tuner.recenter("a", 5.0)
