@@ -8,7 +8,7 @@ import tracemalloc
 from types import SimpleNamespace
 
 import pytest
-from test_planner_optimality import dense_request, random_case, reference_cost, replay
+from helpers.reference_planner import dense_request, random_case, reference_cost, replay
 
 import planner_node.search as search
 from fc_digout.plan import FREE, CostWeights, DigoutRequest, PlanStatus

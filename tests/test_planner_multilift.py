@@ -9,7 +9,7 @@ applied literally, at most ``max_lifted`` pods lifted at once.
 import random
 
 import pytest
-from test_planner_optimality import check_steps, dense_request, neighbours, random_case, replay, uniform_cost
+from helpers.reference_planner import check_steps, dense_request, neighbours, random_case, replay, uniform_cost
 
 from fc_digout.plan import FREE, CostWeights, PlanStatus
 from fc_sim_node.digout import check_plan
