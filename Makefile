@@ -13,7 +13,7 @@ export PYTHONSAFEPATH := 1
 # that a removed file counts), their maps, and the interfaces.
 PACKAGES := $(shell $(PYTHON) -c 'import tomllib; print(*tomllib.load(open("pyproject.toml", "rb"))["tool"]["scikit-build"]["wheel"]["packages"])')
 $(if $(PACKAGES),,$(error cannot read tool.scikit-build.wheel.packages from pyproject.toml))
-INSTALL_INPUTS := pyproject.toml CMakeLists.txt resource/node_launcher.in \
+INSTALL_INPUTS := pyproject.toml cmake/CMakeLists.txt resource/node_launcher.in $(shell find ros -type f) \
   $(shell find $(PACKAGES) msgs_schema -name __pycache__ -prune -o -print)
 
 .PHONY: demo test lint bench install clean
