@@ -5,9 +5,8 @@ packages import from it, the maps are under ``share/fc_sim_node/maps``, and
 a node starts from its ``lib/<pkg>/`` launcher as ``ros2 run`` starts it.
 
 The underlay is this test's interpreter (the ROS 2 wheels and the project's
-dependencies); the install space is put first on ``PYTHONPATH``, as
-``source install/setup.bash`` does, and every import is checked to come
-from it. Slow (the interfaces' typesupport is generated and compiled, about
+dependencies); after ``source install/setup.bash`` every import is checked
+to come from the workspace, not from the interpreter's own copy. Slow (the interfaces' typesupport is generated and compiled, about
 a minute): ``.ci/run`` runs it after the default suite."""
 
 from __future__ import annotations
@@ -40,14 +39,10 @@ def _workspace(tmp_path: Path) -> Path:
 
 
 def _env(ws: Path) -> dict[str, str]:
-    """The environment ``source install/setup.bash`` gives, for Python and the ament index."""
-    install = ws / "install"
-    site = [str(p) for p in sorted(install.glob("*/lib/python3*/site-packages"))]
-    prefixes = [str(install / pkg) for pkg in PACKAGES]
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(site + [env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    env["AMENT_PREFIX_PATH"] = os.pathsep.join(prefixes + [sys.prefix])
-    return env
+    """The environment after ``source install/setup.bash``, as a user has it."""
+    out = subprocess.run(["bash", "-c", "source install/setup.bash >/dev/null 2>&1 && env -0"], cwd=ws,
+                         env={**os.environ, "AMENT_PREFIX_PATH": sys.prefix}, capture_output=True, check=True)
+    return dict(item.split("=", 1) for item in out.stdout.decode().split("\0") if "=" in item)
 
 
 @pytest.mark.parametrize("symlink", [False, True], ids=["install", "symlink-install"])
