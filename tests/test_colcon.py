@@ -6,8 +6,9 @@ a node starts from its ``lib/<pkg>/`` launcher as ``ros2 run`` starts it.
 
 The underlay is this test's interpreter (the ROS 2 wheels and the project's
 dependencies); after ``source install/setup.bash`` every import is checked
-to come from the workspace, not from the interpreter's own copy. Slow (the interfaces' typesupport is generated and compiled, about
-a minute): ``.ci/run`` runs it after the default suite."""
+to come from the workspace, not from the interpreter's own copy. Slow (the
+interfaces' typesupport is generated and compiled, about a minute):
+``.ci/run`` runs it after the default suite."""
 
 from __future__ import annotations
 
