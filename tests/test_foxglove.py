@@ -142,13 +142,15 @@ def test_the_bridge_forwards_cdr_an_independent_decoder_reads(graph):
     for k in range(1, 4):
         time.sleep(0.2)
         _window(graph, k)
-    client.pump(lambda: len({f[2] for f in client.frames if f[0] == 7}) >= 4)  # window 0 from the history
+    # windows 1-3 were published after the subscription; window 0 only if the bridge
+    # took it from the history after the subscription came in
+    client.pump(lambda: {180, 240} <= {_decode(ch, f[2]).window_end.sec for f in client.frames if f[0] == 7})
     deadline = time.monotonic() + 10
     while len(graph.got) < 4 and time.monotonic() < deadline:
         graph.executor.spin_once(timeout_sec=0.05)
     decoded = {d.window_end.sec: d for d in (_decode(ch, f[2]) for f in client.frames if f[0] == 7)}
     plain = {m.window_end.sec: m for m in graph.got}
-    assert sorted(decoded) == sorted(plain) == [60, 120, 180, 240]
+    assert sorted(plain) == [60, 120, 180, 240] and {120, 180, 240} <= set(decoded) <= set(plain)
     for t, m in plain.items():
         d = decoded[t]
         assert (d.completed, d.rate_per_hour, d.rho, list(d.station_ids), list(d.station_completed), d.run_id) == \
