@@ -657,11 +657,14 @@ def write_results(out: Path, config: dict) -> tuple[dict, list[Path]]:
 
 
 def _ranges(config: dict) -> dict[str, list[float]]:
-    """[lower, upper] of each tuned parameter, as the tuner was configured."""
-    esc = config["esc"]
-    default = {name: TUNABLES[name].tuning if name in TUNABLES else (0.0, 1.0) for name in config["tuned"]}
-    return {name: [esc.get(f"{name}.lower", default[name][0]), esc.get(f"{name}.upper", default[name][1])]
-            for name in config["tuned"]}
+    """[lower, upper] of each tuned parameter, as the tuner was configured (its
+    start-up values, else its own defaults: esc_tuner_node.params.tuned_specs)."""
+    from esc_tuner_node.params import tuned_specs
+
+    esc, tuned = config["esc"], config["tuned"]
+    default = {s.name: s.default for name in tuned for s in tuned_specs(name, len(tuned))}
+    return {name: [esc.get(f"{name}.{end}", default[f"{name}.{end}"]) for end in ("lower", "upper")]
+            for name in tuned}
 
 
 if __name__ == "__main__":
