@@ -57,4 +57,4 @@ bench: $(STAMP)
 	$(PY) bench/bench_runner.py --subset 12 --hours 1
 
 clean:
-	rm -rf $(VENV) runs
+	rm -rf $(VENV) .venv-pure runs

@@ -6,8 +6,9 @@
                                   [--maps MAP1,MAP2 [--map-samples 200]]
 
 Each line: gamma, n plans, median/p90/p99/max planning ms, median/max nodes
-expanded, statuses, and for the plans a budget stopped (``stopped``) the
-mean and max of their proven bound ``cost / lower bound`` (``bound_ratio_*``).
+expanded, nodes expanded per second of planning (``expansions_per_s``),
+statuses, and for the plans a budget stopped (``stopped``) the mean and max
+of their proven bound ``cost / lower bound`` (``bound_ratio_*``).
 Targets on one core: median <= 2 ms, p99 <= 50 ms (``meets_targets``); the
 service adds <= 1 ms at the median.
 
@@ -49,7 +50,6 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import inspect
 import json
 import math
 import os
@@ -61,13 +61,12 @@ from collections import Counter
 from dataclasses import replace
 
 from fc_digout.plan import FREE, CostWeights, DigoutRequest, Plan, PlanStatus
-from planner_node.search import plan_digout, plan_with_bound
+from planner_node.search import MAX_EXPANSIONS, TIME_BUDGET_S, plan_digout, plan_with_bound
 
 GAMMAS = {"low": 0.5, "mid": 4.0, "high": 20.0}
 TARGETS_MS = {"median_ms": 2.0, "p99_ms": 50.0}
 LATENCY_MS = 40.0
 SERVICE = "/plan_digout"
-_DEFAULTS = inspect.signature(plan_digout).parameters
 
 
 def random_requests(n: int, rows: int, cols: int, density: float, seed: int) -> list[DigoutRequest]:
@@ -109,6 +108,7 @@ def summarise(times_ms: list[float], nodes: list[int]) -> dict:
         "max_ms": round(t[-1], 3),
         "median_nodes": _quantile(k, 0.5),
         "max_nodes": k[-1],
+        "expansions_per_s": round(sum(k) / max(sum(t), 1e-9) * 1e3),
     }
 
 
@@ -266,9 +266,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cols", type=int, default=8)
     parser.add_argument("--density", type=float, default=0.9)
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--time-budget", type=float, default=_DEFAULTS["time_budget_s"].default,
+    parser.add_argument("--time-budget", type=float, default=TIME_BUDGET_S,
                         help="seconds per plan")
-    parser.add_argument("--max-expansions", type=int, default=_DEFAULTS["max_expansions"].default)
+    parser.add_argument("--max-expansions", type=int, default=MAX_EXPANSIONS)
     parser.add_argument("--latency-ms", type=float, default=LATENCY_MS,
                         help="time budget of the latency profile, ms (0: default profile only)")
     parser.add_argument("--ros", action="store_true", help="also plan through the ROS service")

@@ -21,6 +21,8 @@ import time
 from collections.abc import Callable, Sequence, Sized
 from typing import TYPE_CHECKING, NamedTuple, Protocol
 
+from mypy_extensions import mypyc_attr
+
 from fc_digout.plan import FREE, Action, ActionType, DigoutRequest, Plan, PlannerUnavailable, PlanStatus, direct_lift
 from fc_sim_node.events import EventKind
 from fc_sim_node.fleet import AWAITING_CELL, NO_POD, NOT_STORED, RobotState, StationGoal
@@ -139,7 +141,8 @@ def check_plan(occupancy: Sequence[int], size: int, boundary: Sequence[bool], ta
     grouped: dict[int, list[Move]] = {}
     n_dig = n_slide = 0
     for a in plan.actions:
-        if not isinstance(a, Action) or not all(isinstance(v, int) for v in (a.step, a.pod, a.src, a.dst)):
+        # the fields as given (vars: an Action checks no types; read as typed, a compiled build would raise)
+        if not isinstance(a, Action) or not all(isinstance(vars(a)[k], int) for k in ("step", "pod", "src", "dst")):
             raise IllegalPlan(f"malformed action {a!r}")
         if a.pod < 0:
             raise IllegalPlan(f"{_name(a.type)} of pod {a.pod}: not a pod id")
@@ -248,6 +251,7 @@ def _name(t: object) -> str:
     return t.name if isinstance(t, ActionType) else repr(t)
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class PlanRun:
     """A checked plan being executed in ``block``.
 
@@ -276,6 +280,7 @@ class PlanRun:
         return self.crew.index(None) if None in self.crew else -1
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class Digouts:
     """Dispatching requests to plans, and executing plans with crews.
 

@@ -15,6 +15,8 @@ import math
 from collections.abc import Callable
 from typing import Any, Protocol
 
+from mypy_extensions import mypyc_attr
+
 
 class EventKind(enum.IntEnum):
     """What an event means, and its handler's arguments ``(a, b)``."""
@@ -46,6 +48,7 @@ class Settling(Protocol):
     def dispatch(self) -> None: ...
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class EventQueue:
     """A heap of events keyed ``(time, sequence)``, the current time ``now``
     (s) and the handler of each kind."""

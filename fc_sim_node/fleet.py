@@ -12,9 +12,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from mypy_extensions import mypyc_attr
+
+# Imported at run time: the goals' dataclass fields name them (a compiled
+# dataclass resolves its field types when the module loads).
+from fc_sim_node.floor import BlockExit
+from fc_sim_node.request import Request
+
 if TYPE_CHECKING:
-    from fc_sim_node.floor import BlockExit, Floor
-    from fc_sim_node.request import Request
+    from fc_sim_node.floor import Floor
     from fc_sim_node.resource import Resource
 
 NO_POD = -1
@@ -38,6 +44,7 @@ class RobotState(enum.IntEnum):
 STATE_NAMES = tuple(s.name.lower() for s in RobotState)
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 @dataclass(slots=True)
 class StationGoal:
     """Carry the request's pod to its station (the station may change on a logout)."""
@@ -45,6 +52,7 @@ class StationGoal:
     request: Request
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 @dataclass(slots=True)
 class StoreGoal:
     """Carry a pod to reserved ``cell`` of ``block``, entering by ``exit``.
@@ -71,6 +79,7 @@ class StoreGoal:
         return self.shift or self.path or (self.cell,)
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 @dataclass(slots=True)
 class UnladenGoal:
     """Drive unladen through the lanes to crossing ``node``, walk in under the
@@ -82,6 +91,7 @@ class UnladenGoal:
     on_arrival: Callable[[int, float], None]
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class AwaitingCell:
     """Laden with nowhere to go yet: waiting for a put-away cell to be assigned."""
 
@@ -95,6 +105,7 @@ AWAITING_CELL = AwaitingCell()
 Goal = StationGoal | StoreGoal | UnladenGoal | AwaitingCell | None
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class Fleet:
     """Per-robot arrays, time in each state, and idle robots by parking crossing.
 

@@ -68,6 +68,10 @@ class Station:
     node: int
     approach_cells: int
 
+    def __reduce__(self) -> tuple[object, tuple[object, ...]]:
+        """Pickled through the constructor (compiled, a frozen instance refuses a plain unpickle's sets)."""
+        return Station, (self.id, self.x, self.y, self.node, self.approach_cells)
+
 
 @dataclass(frozen=True)
 class BlockExit:
@@ -77,6 +81,10 @@ class BlockExit:
     seg: int          # directed segment travelled from the cell toward node
     seg_in: int       # directed segment travelled from node toward the cell
     cells: int        # lane cells between the boundary cell and the crossing
+
+    def __reduce__(self) -> tuple[object, tuple[object, ...]]:
+        """Pickled through the constructor (compiled, a frozen instance refuses a plain unpickle's sets)."""
+        return BlockExit, (self.node, self.seg, self.seg_in, self.cells)
 
 
 @dataclass

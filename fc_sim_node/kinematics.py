@@ -5,10 +5,13 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+from mypy_extensions import mypyc_attr
+
 if TYPE_CHECKING:
     from fc_sim_node.config import SimConfig
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class Kinematics:
     """Times (s) derived from a drive unit's figures and the floor's cell size.
 

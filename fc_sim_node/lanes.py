@@ -23,6 +23,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Protocol
 
+from mypy_extensions import mypyc_attr
+
 from fc_sim_node.events import EventKind
 from fc_sim_node.fleet import StationGoal, StoreGoal, UnladenGoal
 from fc_sim_node.resource import LaneSegment
@@ -51,6 +53,7 @@ class StoragePeer(Protocol):
 _SEG_END, _WAIT_TIMEOUT, _WAKE, _HEAD = EventKind.SEG_END, EventKind.WAIT_TIMEOUT, EventKind.WAKE, EventKind.HEAD
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class Lanes:
     """The lane segments and crossings of one floor, and robots' trips along them."""
 

@@ -21,6 +21,8 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
+from mypy_extensions import mypyc_attr
+
 from fc_sim_node.events import EventKind
 from fc_sim_node.fleet import STATE_NAMES
 
@@ -51,6 +53,7 @@ class StationsPeer(Protocol):
     def busy_so_far_s(self, s: int, now: float) -> float: ...
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 @dataclass
 class WindowReport:
     """Measurements over ``[t_start, t_end)``; maps onto msgs_schema/Throughput."""
@@ -72,6 +75,7 @@ class WindowReport:
     robot_state_counts: list[int]
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 @dataclass
 class StationSnapshot:
     """One station now; maps onto msgs_schema/StationState."""
@@ -99,6 +103,7 @@ class RegimeCounters:
     robots_waiting_at_crossings: int  # queued at a segment mouth now
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 @dataclass
 class _Tally:
     """Sums over the open window."""
@@ -121,6 +126,7 @@ class _Tally:
         self.station_completed = [0] * self.n_stations
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class Metrics:
     """Counters, integrals and windows of one run."""
 
@@ -317,7 +323,7 @@ class Metrics:
         st, fleet, f = self._stations, self._fleet, self.floor
         t = self._events.now
         done = self.completed
-        busy = sum(st.busy_s) + sum(t - b for b in st.busy_since if b is not None)
+        busy = sum(st.busy_s, 0.0) + sum((t - b for b in st.busy_since if b is not None), 0.0)
         shares = fleet.state_shares(t)
         return {
             "map": f.name, "robots": fleet.n, "seed": seed, "sim_s": t,

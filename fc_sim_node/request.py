@@ -7,7 +7,10 @@ them imports another's module for it.
 
 from __future__ import annotations
 
+from mypy_extensions import mypyc_attr
 
+
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class Request:
     """One retrieval: station ``station`` wants ``pod`` presented; ``block`` is
     where the pod was last stored (updated when a dug pod is stored again).

@@ -6,7 +6,10 @@ from __future__ import annotations
 import collections
 from typing import Any
 
+from mypy_extensions import mypyc_attr
 
+
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class Resource:
     """``capacity`` robots at once; ``users`` in order of entry, ``waiters``
     in order of arrival. Who may enter when is the owner's rule: a newcomer
@@ -28,6 +31,7 @@ class Resource:
         return len(self.users) < self.capacity and not self.waiters
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class LaneSegment(Resource):
     """A directed lane between two crossings; waiters are ``(robot, cells, from_crossing)``."""
 
@@ -38,6 +42,7 @@ class LaneSegment(Resource):
         self.last_exit = 0.0   # when the last robot to enter reaches the segment's end
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class QueueSpace(Resource):
     """The cells in front of station ``index`` where robots queue to be picked; waiters are robots."""
 

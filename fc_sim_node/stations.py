@@ -15,6 +15,8 @@ import random
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Protocol
 
+from mypy_extensions import mypyc_attr
+
 from fc_sim_node.events import EventKind
 from fc_sim_node.fleet import AWAITING_CELL, RobotState, StationGoal
 from fc_sim_node.request import Request
@@ -64,6 +66,7 @@ class DigoutsPeer(Protocol):
 _AT_STATION, _PICK_DONE = EventKind.AT_STATION, EventKind.PICK_DONE
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class Stations:
     """The floor's stations and the requests they have issued.
 

@@ -22,6 +22,8 @@ import random
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, NamedTuple, Protocol
 
+from mypy_extensions import mypyc_attr
+
 from fc_digout.plan import FREE
 from fc_sim_node.events import EventKind
 from fc_sim_node.fleet import NO_POD, NOT_STORED, RobotState, StoreGoal
@@ -91,6 +93,7 @@ class _WaitingPutAway(NamedTuple):
     from_cell: int | None
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class Storage:
     """Pods in blocks, block flags, popularity, and the put-away trips.
 
@@ -336,6 +339,7 @@ class Storage:
             self.retry_waiting()
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class NearestBlockPutAway:
     """Put-away ``edge``: the nearest block (lane hops from the robot) with a
     free edge cell and no plan running (with cell conflicts: a free edge cell
@@ -391,6 +395,7 @@ class NearestBlockPutAway:
         return None
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class DeepestReachablePutAway(NearestBlockPutAway):
     """Put-away ``deepest``: the block and edge cell of ``edge``, then on
     through free cells to the deepest cell reachable from there (ring depth
@@ -419,6 +424,7 @@ class DeepestReachablePutAway(NearestBlockPutAway):
         return walk
 
 
+@mypyc_attr("serializable", "allow_interpreted_subclasses")  # checkpoints pickle it (fc_native)
 class PopularityPutAway(DeepestReachablePutAway):
     """Put-away ``popularity`` (class-based slotting): pods ranked by demand
     are split into classes by ring, in the shares of a block's cells at each

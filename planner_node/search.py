@@ -72,7 +72,7 @@ import math
 import numbers
 import time
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 from fc_digout.plan import (
     FREE,
@@ -681,10 +681,10 @@ def plan_digout(
     request: DigoutRequest,
     weights: CostWeights,
     *,
-    max_expansions: int = MAX_EXPANSIONS,
-    time_budget_s: float = TIME_BUDGET_S,
+    max_expansions: object = MAX_EXPANSIONS,   # an int >= 1; object: a bad one is a BAD_REQUEST, in either build
+    time_budget_s: object = TIME_BUDGET_S,     # a number > 0
     cancel: Callable[[], bool] | None = None,
-    max_lifted: int = 1,
+    max_lifted: object = 1,                    # an int in [1, MAX_LIFTED]
 ) -> Plan:
     """Cheapest digout plan bringing ``request.target_pod`` lifted onto a
     boundary cell of its block.
@@ -728,10 +728,10 @@ def plan_with_bound(
     request: DigoutRequest,
     weights: CostWeights,
     *,
-    max_expansions: int = MAX_EXPANSIONS,
-    time_budget_s: float = TIME_BUDGET_S,
+    max_expansions: object = MAX_EXPANSIONS,   # an int >= 1; object: a bad one is a BAD_REQUEST, in either build
+    time_budget_s: object = TIME_BUDGET_S,     # a number > 0
     cancel: Callable[[], bool] | None = None,
-    max_lifted: int = 1,
+    max_lifted: object = 1,                    # an int in [1, MAX_LIFTED]
 ) -> tuple[Plan, float]:
     """:func:`plan_digout`'s plan and a proven lower bound on the optimum
     cost: ``plan.cost`` when OK, ``inf`` for NO_PLAN, ``nan`` for
@@ -753,6 +753,8 @@ def plan_with_bound(
     if reason:
         return answer(PlanStatus.BAD_REQUEST, reason,
                       weights=w if isinstance(w, CostWeights) else CostWeights()), math.nan
+    n_expansions, n_lifted = cast(int, max_expansions), cast(int, max_lifted)   # valid now (_validate)
+    budget_s = float(cast(float, time_budget_s))
     block = block_of(request.rows, request.cols, request.boundary_mask())
     if not block.boundary:
         return answer(PlanStatus.NO_PLAN, "block has no boundary cell", weights=w), math.inf
@@ -760,14 +762,14 @@ def plan_with_bound(
     search_w = CostWeights(w.alpha + eps, w.beta + eps, w.gamma + eps)
     occupied = sum(1 << cell for cell, pod in enumerate(request.occupancy) if pod != FREE)
     target = request.occupancy.index(request.target_pod)
-    deadline = started + time_budget_s
-    jobs, stopped, expanded, lower = _astar(block, occupied, target, search_w, max_expansions, started,
-                                            time_budget_s, cancel)
+    deadline = started + budget_s
+    jobs, stopped, expanded, lower = _astar(block, occupied, target, search_w, n_expansions, started,
+                                            budget_s, cancel)
     written = _write_jobs(block, tuple(request.occupancy), jobs)
-    if max_lifted > 1:
+    if n_lifted > 1:
         upper = sum(plan_cost(Plan(PlanStatus.OK, actions=job), search_w) for job in written)
         moves, multi_stopped, more, lower = multilift.search(
-            block, occupied, target, search_w, max_lifted, max_expansions, _STATES_PER_EXPANSION * max_expansions,
+            block, occupied, target, search_w, n_lifted, n_expansions, _STATES_PER_EXPANSION * n_expansions,
             upper, lambda: "time budget hit" if time.perf_counter() > deadline else "", cancel,
             _TIE * (1.0 + max(w.alpha, w.beta, w.gamma)))
         expanded += more

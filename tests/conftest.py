@@ -60,3 +60,27 @@ def start_tuner():
         except subprocess.TimeoutExpired:  # stuck in a loop that never looks at signals
             proc.kill()
             proc.wait()
+
+
+def pytest_pyfunc_call(pyfuncitem):
+    """A test marked ``source`` patches a core's internals (a module's
+    functions, an object's methods), which the compiled cores do not let it
+    do: in a process running them, the test runs again in one loading their
+    Python source (FC_ESC_PURE=1, fc_native) and passes or fails with it."""
+    if pyfuncitem.get_closest_marker("source") is None:
+        return None
+    import subprocess
+    import sys
+
+    import fc_native
+
+    if fc_native.pure_requested() or "compiled" not in fc_native.BUILDS.values():
+        return None
+    done = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", pyfuncitem.nodeid],
+        cwd=pyfuncitem.config.rootpath, env=dict(os.environ, **{fc_native.PURE_ENV: "1"}),
+        capture_output=True, text=True)
+    if done.returncode != 0:
+        pytest.fail(f"on the cores' source ({fc_native.PURE_ENV}=1):\n{done.stdout[-6000:]}{done.stderr[-2000:]}",
+                    pytrace=False)
+    return True

@@ -65,7 +65,7 @@ def test_colcon_builds_every_package_and_the_install_space_runs_a_node(tmp_path,
     for path in where.stdout.split():
         assert Path(path).resolve().is_relative_to(ws.resolve()), f"{path} is not from the workspace"
     assert sorted(p.name for p in (ws / "install/fc_sim_node/share/fc_sim_node/maps").glob("*.yaml")) == \
-        ["MAP1.yaml", "MAP1_N1.yaml", "MAP2.yaml"]
+        ["MAP1.yaml", "MAP1_N1.yaml", "MAP2.yaml", "MAP2x4.yaml"]
     launcher = ws / "install/planner_node/lib/planner_node/planner_node"
     assert os.access(launcher, os.X_OK)
     node = subprocess.run([str(launcher), "--ros-args", "-p", "nosuch:=1"], cwd=tmp_path, env=env,

@@ -67,7 +67,7 @@ def test_unknown_map_name_names_its_file_and_the_shipped_maps():
     with pytest.raises(FloorError) as err:
         load_floor("NO_SUCH_MAP")
     assert str(err.value) == (f"{MAPS_DIR.joinpath('NO_SUCH_MAP.yaml')}: no such map "
-                              "(shipped maps: MAP1, MAP1_N1, MAP2; or a .yaml path)")
+                              "(shipped maps: MAP1, MAP1_N1, MAP2, MAP2x4; or a .yaml path)")
 
 
 def test_load_floor_reports_missing_file_and_bad_yaml(tmp_path):

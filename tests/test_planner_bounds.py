@@ -21,6 +21,7 @@ def block(rows, cols, free=(), target=0):
     return DigoutRequest(rows, cols, occupancy, target)
 
 
+@pytest.mark.source
 def test_block_over_the_limit_is_refused_before_any_setup(monkeypatch):
     request = block(100, 100)
     monkeypatch.setattr(search, "block_of", lambda *a: pytest.fail("geometry built for a refused block"))
@@ -74,6 +75,7 @@ def layers_calls(monkeypatch, jump_at, request, w):
     return len(calls), plan
 
 
+@pytest.mark.source
 def test_time_budget_is_checked_within_an_expansion(monkeypatch):
     """Structure, not speed: a clock running out during the first expansion
     stops it between pods, so it does less work than a whole expansion."""
@@ -164,6 +166,7 @@ ESCORT = picture("########", "###.####", "####.###", "####T###", ".#######", "##
 NO_ROLLOUTS = (search._Phase(0.75, 1.0, False), search._Phase(0.25, 10.0, False))
 
 
+@pytest.mark.source
 def test_rollouts_find_a_better_plan_early(monkeypatch):
     """With a budget of 20 expansions a rollout from a state the target
     entered finds the optimum; A* and the dive alone still return the first
@@ -176,6 +179,7 @@ def test_rollouts_find_a_better_plan_early(monkeypatch):
     assert plan_digout(ESCORT, w, max_expansions=300, time_budget_s=600.0).cost == 22
 
 
+@pytest.mark.source
 def test_rollouts_wait_for_one_percent_of_the_budget(monkeypatch):
     """A search that finishes within 1 % of its expansion budget makes no
     rollout (one first plan, the search's start), so it returns the plan A*
@@ -212,6 +216,7 @@ class SteadyClock:
         return self.now
 
 
+@pytest.mark.source
 def test_a_search_the_clock_stops_has_dived(monkeypatch):
     """The phases follow the time budget when it binds first: a hard search
     stopped by the clock entered the dive (the one reorder of the queue, by

@@ -73,6 +73,7 @@ def test_the_first_dispatches_by_hand():
     assert m.dispatches > len(set(blocks)) and m.dispatch_wait_s > 0.0
 
 
+@pytest.mark.source
 def test_dispatch_wait_is_issue_to_plan_start_per_request():
     sim = crowded()
     seen = []

@@ -104,6 +104,7 @@ def test_every_putaway_name_the_config_accepts_is_a_policy():
     assert sorted(PUTAWAY_NAMES) == sorted(PUTAWAY_POLICIES)
 
 
+@pytest.mark.source
 @pytest.mark.parametrize("policy", sorted(PUTAWAY_POLICIES))
 @pytest.mark.parametrize("conflicts", ["cells", "block"])
 def test_invariants_hold_at_every_event_and_deferred_plans_start(policy, conflicts):

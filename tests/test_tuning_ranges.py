@@ -69,7 +69,7 @@ def test_a_map_files_bad_tuning_names_the_file(tmp_path):
         load_floor(str(path))
 
 
-@pytest.mark.parametrize("name", ["MAP1", "MAP2", "MAP1_N1"])
+@pytest.mark.parametrize("name", ["MAP1", "MAP2", "MAP1_N1", "MAP2x4"])
 def test_shipped_maps_carry_ranges_narrower_than_the_global_gamma_range(name):
     ranges = load_floor(name).tuning_ranges
     assert set(ranges) == {"gamma", "rho"}

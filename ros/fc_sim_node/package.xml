@@ -11,5 +11,6 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-mypy-extensions</exec_depend>
   <export><build_type>ament_python</build_type></export>
 </package>
