@@ -56,9 +56,28 @@ def _time_by_kind(sim: Simulation) -> dict[str, list]:
     for kind in EventKind:
         sim.events.wrap(kind, lambda handler, kind=kind: _timed(handler, slots[kind.name.lower()]))
     slots["dispatch"], slots["planner"] = [0, 0.0], [0, 0.0]
-    sim.digouts.dispatch = _timed(sim.digouts.dispatch, slots["dispatch"])  # type: ignore[method-assign]
+    sim.digouts = _TimedSettling(sim.digouts, slots["dispatch"])  # type: ignore[assignment]
     sim.digouts.planner = _timed(sim.digouts.planner, slots["planner"])
     return slots
+
+
+class _TimedSettling:
+    """The dispatcher as the event loop settles with it (``dirty``, ``dispatch``),
+    its runs timed; anything else read through. (A compiled ``Digouts`` keeps
+    its methods: the loop is handed this instead.)"""
+
+    def __init__(self, digouts, slot: list):
+        self.__dict__.update(_digouts=digouts, dispatch=_timed(digouts.dispatch, slot))
+
+    @property
+    def dirty(self) -> bool:
+        return self._digouts.dirty
+
+    def __getattr__(self, name):
+        return getattr(self._digouts, name)
+
+    def __setattr__(self, name, value):
+        setattr(self._digouts, name, value)
 
 
 def run_case(map_name: str, robots: int, hours: float, gamma: float, rho: float, seed: int = 1,

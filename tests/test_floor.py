@@ -20,13 +20,21 @@ def bad(**edits):
     return doc
 
 
-@pytest.mark.parametrize("name", ["MAP1", "MAP2", "MAP1_N1"])
+@pytest.mark.parametrize("name", ["MAP1", "MAP2", "MAP1_N1", "MAP2x4"])
 def test_shipped_maps_load(name):
     floor = load_floor(name)
     assert floor.n_pods > 0 and floor.stations
     assert floor.default_robots <= floor.cells_without_pod()
     for st in floor.stations:
         assert 0 <= st.node < floor.n_nodes
+
+
+def test_map2x4_is_four_times_map2():
+    small, large = load_floor("MAP2"), load_floor("MAP2x4")
+    assert (large.n_blocks, large.n_pods, large.default_robots) == \
+        (4 * small.n_blocks, 4 * small.n_pods, 4 * small.default_robots)
+    assert (large.size, large.pick_time_s) == (small.size, small.pick_time_s)
+    assert len(large.stations) == 206  # one at each lane end of the perimeter
 
 
 def test_map1_n1_has_one_cell_larger_blocks():
