@@ -95,6 +95,7 @@ class EscTunerNode(Node):
             f"ignoring /throughput of run {other!r}: this run is {p['run_id']!r} "
             "(another run's simulator on this domain?)"))
         self._inflight: Step | None = None  # the update whose sets are pending
+        self._putting_back = False  # an operator's value is being set again (Overrides.put_back)
         self._results: Results = {}
         self._stale = 0
         self._setter = ParameterSetter(self, (tp.node for tp in self._tuner.params),
@@ -158,6 +159,14 @@ class EscTunerNode(Node):
         self._setter.send(states)
 
     def _on_sets_done(self, results: Results) -> None:
+        if self._putting_back:
+            self._putting_back = False
+            for ok, reason in results.values():
+                if not ok:
+                    self.get_logger().warning(f"putting the operator's value back failed: {reason}")
+            self._maybe_update()
+            self._put_back()
+            return
         self._results = results
         for i, (ok, reason) in sorted(results.items()):
             tp = self._tuner.params[i]
@@ -172,6 +181,14 @@ class EscTunerNode(Node):
             step, self._inflight = self._inflight, None
             self._publish(step)
             self._maybe_update()
+            self._put_back()
+
+    def _put_back(self) -> None:
+        """Set again the operators' values a late set of this tuner overwrote while held, once no set is pending."""
+        if self._inflight is None and not self._putting_back and (values := self._overrides.put_back()):
+            self._putting_back = True
+            self._overrides.sent(values)
+            self._setter.send(values)
 
     # --- operators -------------------------------------------------------
     def _on_parameter_event(self, event: ParameterEvent) -> None:
@@ -182,6 +199,7 @@ class EscTunerNode(Node):
                 self.get_logger().warning(said)
                 if self._overrides.policy == "recenter":
                     self._save()
+        self._put_back()
 
     def _on_resume(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         response.success, response.message = self._overrides.resume()
@@ -222,7 +240,8 @@ class EscTunerNode(Node):
     def _maybe_update(self) -> None:
         """Close every interval now measured, one at a time: an update's values
         are set first, and its state published once they are answered."""
-        while self._inflight is None and (step := self._steps.next(self._overrides.held_by)) is not None:
+        while self._inflight is None and not self._putting_back and \
+                (step := self._steps.next(self._overrides.held_by)) is not None:
             self._results = {}
             if step.warning:
                 self.get_logger().warning(step.warning)

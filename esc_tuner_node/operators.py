@@ -9,20 +9,45 @@ its own. Any other value is an operator's, and the policy says what follows:
 - ``recenter`` restarts the estimate (theta_hat) at the operator's value, a
   bumpless transfer (tuners with a centre only: esc, spsa);
 - ``ignore`` goes on: the next update sets the tuner's value again.
+
+Under ``hold``, a set the tuner sent before the operator's may land after
+it (in flight, or sent again when unanswered): the tuner's own value, seen
+after an operator's, is put back to the operator's (:meth:`Overrides.put_back`).
 """
 
 from __future__ import annotations
 
 from collections import deque
 from collections.abc import Iterable
+from typing import NamedTuple, Protocol
 
-from esc_tuner_node.esc import ParameterState
 from esc_tuner_node.tuners import Tuner
 
 OVERRIDE_POLICIES = ("hold", "recenter", "ignore")
 """The values of ``manual_override``; the first is the default."""
 OWN_VALUES = 4
 """Values the tuner sent to a parameter lately that still count as its own when their event comes in."""
+
+
+class Setting(Protocol):
+    """A value to set on a node's parameter (a ``ParameterState``, a :class:`Value`)."""
+
+    @property
+    def node(self) -> str: ...
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def applied_raw(self) -> float: ...
+
+
+class Value(NamedTuple):
+    """``applied_raw`` for ``node``'s parameter ``name``."""
+
+    node: str
+    name: str
+    applied_raw: float
 
 
 class Overrides:
@@ -37,8 +62,10 @@ class Overrides:
         self.policy, self.tuner = policy, tuner
         self.held_by = ""  # why updates hold ('' = not held)
         self._sent: dict[tuple[str, str], deque[float]] = {}  # (node, name) -> values this tuner sent lately
+        self._operators: dict[tuple[str, str], float] = {}   # what operators set while held
+        self._put_back: dict[tuple[str, str], float] = {}    # operators' values a late set of the tuner overwrote
 
-    def sent(self, states: Iterable[ParameterState]) -> None:
+    def sent(self, states: Iterable[Setting]) -> None:
         """The tuner is setting ``states`` on their nodes."""
         for s in states:
             self._sent.setdefault((s.node, s.name), deque(maxlen=OWN_VALUES)).append(float(s.applied_raw))
@@ -47,20 +74,37 @@ class Overrides:
         """``node``'s parameter ``name`` changed to ``value``: None when it is not
         tuned here or the value is one this tuner sent, else what follows, as
         a message to log (the policy applied: held, or the tuner recentred)."""
-        own = self._sent.get((node, name))
-        if own is None or value in own:
+        key = (node, name)
+        own = self._sent.get(key)
+        if own is None:
             return None
+        if value in own:
+            theirs = self._operators.get(key)
+            if not self.held_by or theirs is None or value == theirs:
+                return None
+            self._put_back[key] = theirs
+            return (f"/{node} {name}: the tuner's {value:g}, sent before the hold, landed after the operator's "
+                    f"{theirs:g}: putting {theirs:g} back")
         what = f"/{node} {name} set to {value:g} by someone else"
         if self.policy == "hold":
             self.held_by = what
+            self._operators[key] = value
             return f"{what}: holding (manual_override hold); call ~/resume to hand it back"
         if self.policy == "recenter":
             self.tuner.recenter(name, value)
             return f"{what}: theta_hat restarts there (manual_override recenter)"
         return f"{what}: the next update sets the tuner's value (manual_override ignore)"
 
+    def put_back(self) -> list[Value]:
+        """The operators' values to set again (each once), :meth:`changed` having seen the tuner's land after them."""
+        values = [Value(node, name, v) for (node, name), v in self._put_back.items()]
+        self._put_back.clear()
+        return values
+
     def resume(self) -> tuple[bool, str]:
         """Hand the parameters back after a hold: (whether it was held, a message)."""
+        self._operators.clear()
+        self._put_back.clear()
         held, self.held_by = self.held_by, ""
         if not held:
             return False, "not held"

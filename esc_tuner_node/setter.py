@@ -27,7 +27,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
 
-from esc_tuner_node.esc import ParameterState
+from esc_tuner_node.operators import Setting
 
 CHECK_PERIOD_S = 0.2
 """Wall seconds between checks of unanswered sets."""
@@ -67,7 +67,7 @@ class ParameterSetter:
         self._last_check = time.monotonic()
         node.create_timer(CHECK_PERIOD_S, self._check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
-    def send(self, states: Sequence[ParameterState]) -> None:
+    def send(self, states: Sequence[Setting]) -> None:
         """Set every state's ``applied_raw`` on its node (a double parameter)."""
         self._results = {}
         by_node: dict[str, list[int]] = {}
