@@ -12,8 +12,10 @@ opcode 1, subscription id u32, log time u64, payload)."""
 
 from __future__ import annotations
 
+import collections
 import functools
 import json
+import signal
 import socket
 import struct
 import subprocess
@@ -26,6 +28,19 @@ import pytest
 pytestmark = pytest.mark.ros
 
 websockets_sync = pytest.importorskip("websockets.sync.client")
+
+
+def _stop(procs) -> None:
+    """Terminate every process, then wait for each, killing one that outlives 10 s (a slow
+    machine): none is left running into the next test's domain."""
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        try:
+            p.wait(10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
 
 
 def _free_port() -> int:
@@ -59,7 +74,9 @@ class Client:
         """Read server messages until ``until()`` is true; return it."""
         deadline = time.monotonic() + timeout_s
         while not (got := until()):
-            assert time.monotonic() < deadline, f"timed out; server said {self.texts[-5:]}"
+            assert time.monotonic() < deadline, \
+                f"timed out; frames by subscription {collections.Counter(f[0] for f in self.frames)}, " \
+                f"{len(self.times)} time messages; server said {[m.get('op') for m in self.texts[-20:]]}"
             try:
                 raw = self.ws.recv(timeout=0.2)
             except TimeoutError:
@@ -104,12 +121,7 @@ def graph(rclpy_context):
                                clock=node.create_publisher(Clock, "/clock", 10), Throughput=Throughput, Clock=Clock)
     node.create_subscription(Throughput, "/throughput", ns.got.append, THROUGHPUT_QOS)
     yield ns
-    for p in procs:
-        p.terminate()
-        try:
-            p.wait(10)
-        except subprocess.TimeoutExpired:
-            p.kill()
+    _stop(procs)
     executor.shutdown()
     node.destroy_node()
 
@@ -275,7 +287,9 @@ def test_the_layout_draws_topics_and_fields_the_graph_has():
 
 def test_fc_run_foxglove_serves_the_running_graph(tmp_path):
     port = _free_port()
-    run = subprocess.Popen([sys.executable, "-m", "fc_harness.run", "--out", str(tmp_path / "run"), "--hours", "0.5",
+    # Long enough that the run is still on when a slow machine has subscribed (an update every 5 s
+    # here); stopped by a signal once the test has seen what it needs.
+    run = subprocess.Popen([sys.executable, "-m", "fc_harness.run", "--out", str(tmp_path / "run"), "--hours", "4",
                             "--rtf", "60", "--foxglove", str(port), "--sim", "aging_s=0"],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -289,10 +303,11 @@ def test_fc_run_foxglove_serves_the_running_graph(tmp_path):
         client.pump(lambda: client.times)
         assert 0 < max(client.times) <= 1800 * 10**9, "the server's time is sim time"
         client.ws.close()
+        run.send_signal(signal.SIGTERM)
         out, err = run.communicate(timeout=120)
     finally:
         run.kill()
-    assert run.returncode == 0, err
+    assert run.returncode == 128 + signal.SIGTERM and "SIGTERM received" in err, err
     assert f"Foxglove: open ws://127.0.0.1:{port}" in out
 
 
@@ -346,7 +361,5 @@ def test_a_slow_set_holds_up_no_data(rclpy_context, tmp_path):
         assert len([f for f in client.frames if f[0] == 5]) - start >= 10, "data kept coming during the set"
         client.pump(lambda: _update(client, "/slow_node.x", 2.0), timeout_s=10.0)
     finally:
-        for p in procs:
-            p.terminate()
-            p.wait(10)
+        _stop(procs)
         node.destroy_node()

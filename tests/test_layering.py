@@ -8,8 +8,8 @@ import pathlib
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-PACKAGES = ("fc_tunables", "fc_digout", "fc_ros", "fc_sim_node", "planner_node", "esc_tuner_node", "fc_bag",
-            "fc_harness", "fc_foxglove")
+PACKAGES = ("fc_native", "fc_tunables", "fc_digout", "fc_ros", "fc_sim_node", "planner_node", "esc_tuner_node",
+            "fc_bag", "fc_harness", "fc_foxglove")
 
 
 def _imports(path: pathlib.Path, module: str) -> set[str]:
