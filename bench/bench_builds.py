@@ -13,9 +13,11 @@ planner_node fc_ros | tar -x -C DIR``) run as source ahead of the install.
 
 Figures per case: the simulator's ``events_per_s`` and ``aging_wall_s``,
 the planner's ``expansions_per_s`` and ``p99_ms`` per dig cost at the
-default budget, the graph's real-time factors (end to end, run phase, in process). The ratio lines give, per
-build against ``pure``, the median over rounds of the round's ratio (pairs
-measured next to each other, so load that drifts between rounds cancels).
+default budget, the graph's real-time factors (end to end, run phase, in
+process). The ratio lines give, per build against ``pure`` and
+``compiled`` against each ``--source``, the
+median over rounds of the round's ratio (pairs measured next to each other,
+so load that drifts between rounds cancels).
 """
 
 from __future__ import annotations
@@ -91,12 +93,14 @@ def main(argv=None) -> None:
                 row = fn(arg, _env(build, sources))
                 results[name][build].append(row)
                 print(json.dumps({"case": name, "build": build, "round": r + 1, **row}), flush=True)
+    pairs = [(b, "pure") for b in builds[1:]] + [("compiled", source) for source in sources]
     for name, _, _ in cases:
-        base = results[name]["pure"]
-        for build in builds[1:]:
+        for build, base_build in pairs:
+            base = results[name][base_build]
             ratios = {k: round(statistics.median(b[k] / p[k] for b, p in zip(results[name][build], base)), 2)
                       for k in base[0] if base[0][k]}
-            print(json.dumps({"case": name, "ratio": f"{build}/pure", "rounds": args.rounds, **ratios}), flush=True)
+            print(json.dumps({"case": name, "ratio": f"{build}/{base_build}", "rounds": args.rounds, **ratios}),
+                  flush=True)
 
 
 if __name__ == "__main__":

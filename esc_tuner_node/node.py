@@ -123,6 +123,7 @@ class EscTunerNode(Node):
             # lockstep waits for it.
             self._republish()
         self.create_subscription(Throughput, "/throughput", self._on_window, THROUGHPUT_QOS)
+        self._put_back()  # an operator who set a value while the start-up sets were out
 
     # --- tuner state -------------------------------------------------------
     def _load_or_create(self, p: dict, per_param: dict) -> Tuner:
@@ -185,9 +186,9 @@ class EscTunerNode(Node):
 
     def _put_back(self) -> None:
         """Set again the operators' values a late set of this tuner overwrote while held, once no set is pending."""
-        if self._inflight is None and not self._putting_back and (values := self._overrides.put_back()):
+        if self._inflight is None and not self._starting and not self._putting_back and \
+                (values := self._overrides.put_back()):
             self._putting_back = True
-            self._overrides.sent(values)
             self._setter.send(values)
 
     # --- operators -------------------------------------------------------

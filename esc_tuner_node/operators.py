@@ -11,8 +11,10 @@ its own. Any other value is an operator's, and the policy says what follows:
 - ``ignore`` goes on: the next update sets the tuner's value again.
 
 Under ``hold``, a set the tuner sent before the operator's may land after
-it (in flight, or sent again when unanswered): the tuner's own value, seen
-after an operator's, is put back to the operator's (:meth:`Overrides.put_back`).
+it (in flight, or sent again when unanswered): a value the tuner sent and
+whose change it had not seen yet, seen after an operator's, is undone by
+setting the operator's value again (:meth:`Overrides.put_back`; the caller
+sets it and does not count it as sent).
 """
 
 from __future__ import annotations
@@ -62,13 +64,17 @@ class Overrides:
         self.policy, self.tuner = policy, tuner
         self.held_by = ""  # why updates hold ('' = not held)
         self._sent: dict[tuple[str, str], deque[float]] = {}  # (node, name) -> values this tuner sent lately
+        self._unseen: dict[tuple[str, str], deque[float]] = {}  # values sent whose change was not seen yet
         self._operators: dict[tuple[str, str], float] = {}   # what operators set while held
         self._put_back: dict[tuple[str, str], float] = {}    # operators' values a late set of the tuner overwrote
+        self._echo: dict[tuple[str, str], float] = {}        # operators' values put back, their change not seen yet
 
     def sent(self, states: Iterable[Setting]) -> None:
         """The tuner is setting ``states`` on their nodes."""
         for s in states:
-            self._sent.setdefault((s.node, s.name), deque(maxlen=OWN_VALUES)).append(float(s.applied_raw))
+            key, value = (s.node, s.name), float(s.applied_raw)
+            self._sent.setdefault(key, deque(maxlen=OWN_VALUES)).append(value)
+            self._unseen.setdefault(key, deque(maxlen=OWN_VALUES)).append(value)
 
     def changed(self, node: str, name: str, value: float) -> str | None:
         """``node``'s parameter ``name`` changed to ``value``: None when it is not
@@ -78,13 +84,21 @@ class Overrides:
         own = self._sent.get(key)
         if own is None:
             return None
-        if value in own:
+        if self._echo.get(key) == value:  # an operator's value put back
+            del self._echo[key]
+            return None
+        unseen = self._unseen[key]
+        if value in unseen:  # a set of this tuner landing now
+            while unseen.popleft() != value:
+                pass
             theirs = self._operators.get(key)
             if not self.held_by or theirs is None or value == theirs:
                 return None
             self._put_back[key] = theirs
             return (f"/{node} {name}: the tuner's {value:g}, sent before the hold, landed after the operator's "
                     f"{theirs:g}: putting {theirs:g} back")
+        if value in own:
+            return None
         what = f"/{node} {name} set to {value:g} by someone else"
         if self.policy == "hold":
             self.held_by = what
@@ -98,6 +112,7 @@ class Overrides:
     def put_back(self) -> list[Value]:
         """The operators' values to set again (each once), :meth:`changed` having seen the tuner's land after them."""
         values = [Value(node, name, v) for (node, name), v in self._put_back.items()]
+        self._echo.update(self._put_back)
         self._put_back.clear()
         return values
 
@@ -105,6 +120,7 @@ class Overrides:
         """Hand the parameters back after a hold: (whether it was held, a message)."""
         self._operators.clear()
         self._put_back.clear()
+        self._echo.clear()
         held, self.held_by = self.held_by, ""
         if not held:
             return False, "not held"

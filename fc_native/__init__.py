@@ -53,7 +53,7 @@ PURE_ENV = "FC_ESC_PURE"
 BUILDS: dict[str, str] = {}
 """Package name -> what it loaded (module docstring)."""
 
-_warned: list[str] = []
+_warned = False  # the fallback's warning was printed
 
 
 def pure_requested() -> bool:
@@ -97,26 +97,33 @@ class _SourceFinder(importlib.abc.MetaPathFinder):
 
 def choose(package: str, path: Sequence[str]) -> str:
     """Load ``package``'s modules compiled or from source (module docstring);
-    ``path`` is the package's ``__path__``. Returns what it chose (as in :data:`BUILDS`)."""
+    ``path`` is the package's ``__path__``. Every compiled module is loaded
+    here, so that one that fails (or one the build compiled and the install
+    lacks) makes the whole package run its source. Returns what it chose
+    (as in :data:`BUILDS`)."""
+    global _warned
     directory = Path(path[0])
     names = compiled_modules(directory)
-    if not names:
+    expected = [m.rpartition(".")[2] for m in built_compiled() if m.rpartition(".")[0] == package]
+    missing = sorted(set(expected) - set(names))
+    build = "compiled"
+    if pure_requested() or not (names or expected):
         build = "pure"
-    elif pure_requested():
-        sys.meta_path.insert(0, _SourceFinder(package, directory, names))
-        build = "pure"
+    elif missing:
+        build = f"pure (fallback: no compiled {', '.join(missing)} for this interpreter)"
     else:
         try:
-            importlib.import_module(f"{package}.{names[0]}")
-            build = "compiled"
+            for name in names:
+                importlib.import_module(f"{package}.{name}")
         except ImportError as err:
             for loaded in [m for m in sys.modules if m.startswith(f"{package}.")]:
                 del sys.modules[loaded]
-            sys.meta_path.insert(0, _SourceFinder(package, directory, names))
             build = f"pure (fallback: {err})"
-            if not _warned:
-                _warned.append(package)
-                print(f"fc-esc: warning: the compiled cores do not load ({err}); running their Python source, "
-                      "which gives the same runs, slower", file=sys.stderr, flush=True)
+    if build != "compiled" and names:
+        sys.meta_path.insert(0, _SourceFinder(package, directory, names))
+    if build.startswith("pure (fallback") and not _warned:
+        _warned = True
+        print(f"fc-esc: warning: the compiled cores do not load ({build[len('pure (fallback: '):-1]}); running "
+              "their Python source, which gives the same runs, slower", file=sys.stderr, flush=True)
     BUILDS[package] = build
     return build

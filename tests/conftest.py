@@ -74,13 +74,16 @@ def pytest_pyfunc_call(pyfuncitem):
 
     import fc_native
 
-    if fc_native.pure_requested() or "compiled" not in fc_native.BUILDS.values():
+    if fc_native.pure_requested() or not (fc_native.built_compiled() or "compiled" in fc_native.BUILDS.values()):
         return None
-    done = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", pyfuncitem.nodeid],
+    done = subprocess.run(  # addopts cleared: the test runs whatever its other marks
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-o", "addopts=", pyfuncitem.nodeid],
         cwd=pyfuncitem.config.rootpath, env=dict(os.environ, **{fc_native.PURE_ENV: "1"}),
-        capture_output=True, text=True)
-    if done.returncode != 0:
-        pytest.fail(f"on the cores' source ({fc_native.PURE_ENV}=1):\n{done.stdout[-6000:]}{done.stderr[-2000:]}",
-                    pytrace=False)
-    return True
+        capture_output=True, text=True, timeout=900)
+    last = done.stdout.strip().splitlines()[-1] if done.stdout.strip() else ""
+    if done.returncode == 0 and " passed" in last:
+        return True
+    if done.returncode == 0 and " skipped" in last:
+        pytest.skip(f"skipped on the cores' source: {last}")
+    pytest.fail(f"on the cores' source ({fc_native.PURE_ENV}=1):\n{done.stdout[-6000:]}{done.stderr[-2000:]}",
+                pytrace=False)

@@ -3,6 +3,7 @@ loads what its build compiled, both give the same runs and plans, and a
 compiled module that does not load falls back to source, saying so once."""
 
 import importlib
+import importlib.machinery
 import json
 import os
 import pathlib
@@ -14,12 +15,12 @@ import pytest
 
 import fc_native
 
-HELPERS = pathlib.Path(__file__).parent
+TESTS = pathlib.Path(__file__).parent
 COMPILED = fc_native.built_compiled()
 
 
 def _run(code_or_path: str | pathlib.Path, pure: bool, cwd=None, extra_path=()) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HELPERS), *map(str, extra_path)]))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(TESTS), *map(str, extra_path)]))
     env.pop(fc_native.PURE_ENV, None)
     if pure:
         env[fc_native.PURE_ENV] = "1"
@@ -40,7 +41,7 @@ def test_the_install_loads_the_modules_its_build_compiled():
 
 @pytest.mark.skipif(not COMPILED, reason="a pure build: nothing compiled to compare with")
 def test_compiled_and_pure_builds_give_identical_runs_and_plans():
-    compiled, pure = (_run(HELPERS / "helpers" / "parity.py", pure=p) for p in (False, True))
+    compiled, pure = (_run(TESTS / "helpers" / "parity.py", pure=p) for p in (False, True))
     assert compiled.returncode == 0 and pure.returncode == 0, compiled.stderr + pure.stderr
     got, want = json.loads(compiled.stdout), json.loads(pure.stdout)
     assert set(got.pop("builds").values()) == {"compiled"}
@@ -66,7 +67,8 @@ def test_a_compiled_module_that_does_not_load_falls_back_to_source_and_says_so_o
     done = _run(code, pure=False, cwd=tmp_path, extra_path=[tmp_path])
     assert done.returncode == 0, done.stderr
     words = done.stdout.split()
-    assert words[:4] == ["pkg_a", "pkg_b", "pure", "(fallback"]
+    assert words[:4] == ["pkg_a", "pkg_b", "pure", "(fallback"] and " ".join(words[4:]).startswith("pure (fallback")
     assert done.stderr.count("warning: the compiled cores do not load") == 1, done.stderr
     asked = _run(code, pure=True, cwd=tmp_path, extra_path=[tmp_path])
-    assert asked.returncode == 0 and asked.stdout.split()[2:] == ["pure", "pure"] and asked.stderr == "", asked.stderr
+    assert asked.returncode == 0 and asked.stdout.split()[2:] == ["pure", "pure"], asked.stderr
+    assert "warning: the compiled cores" not in asked.stderr

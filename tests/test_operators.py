@@ -40,8 +40,36 @@ def test_the_tuners_set_landing_after_the_operators_is_put_back():
     assert said is not None and "putting 4.25 back" in said
     assert o.put_back() == [Value("planner_node", "gamma", 4.25)]
     assert o.put_back() == []
-    o.sent([Value("planner_node", "gamma", 4.25)])  # what the node does with them
-    assert o.changed("planner_node", "gamma", 4.25) is None and o.held_by
+    assert o.changed("planner_node", "gamma", 4.25) is None and o.held_by  # the put-back lands
+
+
+def test_an_operators_later_sets_are_theirs_after_a_put_back():
+    """After a put-back the operator sets 9, then 4.25 again: both are
+    operators' values, nothing is put back, and the hold stays; after resume
+    the operator's 4.25 holds again."""
+    o = overrides()
+    o.sent([Value("planner_node", "gamma", 7.5)])
+    o.changed("planner_node", "gamma", 4.25)
+    o.changed("planner_node", "gamma", 7.5)
+    o.put_back()
+    o.changed("planner_node", "gamma", 4.25)
+    for value in (9.0, 4.25):
+        said = o.changed("planner_node", "gamma", value)
+        assert said is not None and "holding" in said and o.put_back() == []
+    o.resume()
+    said = o.changed("planner_node", "gamma", 4.25)
+    assert said is not None and "holding" in said
+
+
+def test_a_value_of_the_tuner_seen_already_is_not_a_late_set():
+    """The tuner's 7.5 landed before the hold; an operator setting 8 and then
+    7.5 again (copied from ``ros2 param get``) gets no put-back of 8."""
+    o = overrides()
+    o.sent([Value("planner_node", "gamma", 7.5)])
+    assert o.changed("planner_node", "gamma", 7.5) is None
+    o.changed("planner_node", "gamma", 8.0)
+    o.changed("planner_node", "gamma", 7.5)
+    assert o.put_back() == []
 
 
 @pytest.mark.parametrize("policy", ["ignore", "recenter"])
