@@ -90,6 +90,7 @@ def run_node(name: str, make: Callable[[], N], spin: Callable[[N], None] = spin_
         assert on_stop is not None and node is not None
         on_stop(node, sig)
 
+    faulthandler.enable()  # a crash (a segfault) prints every thread's stack on stderr
     handover = None if on_stop is None else _own_stop_signals(stop)
     try:
         # Without on_stop, rclpy turns SIGINT and SIGTERM into a clean shutdown.
