@@ -106,24 +106,24 @@ def choose(package: str, path: Sequence[str]) -> str:
     names = compiled_modules(directory)
     expected = [m.rpartition(".")[2] for m in built_compiled() if m.rpartition(".")[0] == package]
     missing = sorted(set(expected) - set(names))
-    build = "compiled"
-    if pure_requested() or not (names or expected):
-        build = "pure"
-    elif missing:
-        build = f"pure (fallback: no compiled {', '.join(missing)} for this interpreter)"
-    else:
-        try:
-            for name in names:
-                importlib.import_module(f"{package}.{name}")
-        except ImportError as err:
-            for loaded in [m for m in sys.modules if m.startswith(f"{package}.")]:
-                del sys.modules[loaded]
-            build = f"pure (fallback: {err})"
+    build, why = "pure", ""  # why: why the compiled modules, asked for, are not used
+    if not pure_requested() and (names or expected):
+        if missing:
+            why = f"no compiled {', '.join(missing)} for this interpreter"
+        else:
+            try:
+                for name in names:
+                    importlib.import_module(f"{package}.{name}")
+            except ImportError as err:
+                for loaded in [m for m in sys.modules if m.startswith(f"{package}.")]:
+                    del sys.modules[loaded]
+                why = str(err)
+        build = f"pure (fallback: {why})" if why else "compiled"
+    if why and not _warned:
+        _warned = True
+        print(f"fc-esc: warning: the compiled cores do not load ({why}); running their Python source, "
+              "which gives the same runs, slower", file=sys.stderr, flush=True)
     if build != "compiled" and names:
         sys.meta_path.insert(0, _SourceFinder(package, directory, names))
-    if build.startswith("pure (fallback") and not _warned:
-        _warned = True
-        print(f"fc-esc: warning: the compiled cores do not load ({build[len('pure (fallback: '):-1]}); running "
-              "their Python source, which gives the same runs, slower", file=sys.stderr, flush=True)
     BUILDS[package] = build
     return build
