@@ -38,8 +38,10 @@ rejects or does not answer.
 
 from __future__ import annotations
 
+import base64
 import math
 import sys
+from collections import deque
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -49,6 +51,7 @@ from rclpy.clock import JumpThreshold, ROSClock
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import qos_profile_parameter_events
+from rclpy.serialization import deserialize_message, serialize_message
 from std_srvs.srv import Trigger
 
 from esc_tuner_node import state_file
@@ -84,6 +87,8 @@ class EscTunerNode(Node):
         check_overrides(self)  # before anything is set on other nodes
         self._p = p
         self._resumed, self._published = False, None  # the last /esc/state saved with the state (_publish)
+        self._sent: deque[str] = deque(maxlen=THROUGHPUT_QOS.depth)  # the last saved ones as sent (_republish)
+        self._resent: list[EscState] = []  # those of the state file resumed from
         self._tuner = self._load_or_create(p, per_param)
         try:
             self._overrides = Overrides(p["manual_override"], self._tuner, p["method"])
@@ -115,12 +120,12 @@ class EscTunerNode(Node):
         self._send(self._tuner.states())
 
     def _listen(self) -> None:
-        """Publish the last state again after a resume, then take windows."""
+        """Publish the last states again after a resume, then take windows."""
         self._starting = False
         if self._resumed and self._steps.t_k > 0:
-            # The state of the last update, again, as it was published: the process this one
-            # replaces may have saved it and died before publishing it, and a simulator in
-            # lockstep waits for it.
+            # The last states, again, as they were published: the process this one replaces
+            # may have saved the last one and died before publishing it (a simulator in
+            # lockstep waits for it), or before a respawned recorder got its history.
             self._republish()
         self.create_subscription(Throughput, "/throughput", self._on_window, THROUGHPUT_QOS)
         self._put_back()  # an operator who set a value while the start-up sets were out
@@ -132,9 +137,13 @@ class EscTunerNode(Node):
         path = p["state_file"]
         if path and Path(path).exists():
             try:
-                tuner, self._published = state_file.load(path, p["method"], p["tuned"])
+                tuner, self._published, sent = state_file.load(path, p["method"], p["tuned"])
+                self._sent.extend(sent)
+                self._resent = [deserialize_message(base64.b64decode(m), EscState) for m in sent]
             except (OSError, ValueError) as err:
                 raise StartupError(f"cannot resume from {path}: {err}") from err
+            except Exception as err:  # noqa: BLE001 - rclpy raises its own error for bytes that do not decode
+                raise StartupError(f"cannot resume from {path}: a saved /esc/state does not decode ({err})") from err
             self.get_logger().info(f"resuming from {path} at t={tuner.t_s:g} s")
             self._resumed = True
             return tuner
@@ -150,7 +159,7 @@ class EscTunerNode(Node):
         """The state to ``state_file``; a write that fails (a full disk) is logged and the previous state stays."""
         if self._p["state_file"]:
             try:
-                state_file.save(self._p["state_file"], self._tuner, self._published)
+                state_file.save(self._p["state_file"], self._tuner, self._published, list(self._sent))
             except WriteError as err:
                 self.get_logger().error(f"state not saved: {err}")
 
@@ -269,14 +278,18 @@ class EscTunerNode(Node):
         msg.parameters = [parameter_msg(s, ok, reason) for s, (ok, reason) in zip(states, sets)]
         if step.save:
             self._published = step_record(step, sets)
+            self._sent.append(base64.b64encode(serialize_message(msg)).decode("ascii"))
             self._save()
         self._state_pub.publish(msg)
 
     def _republish(self) -> None:
-        """The saved tuner's last /esc/state again, as it was published (a
-        state file without one, or of an earlier interval: its update with
-        no throughput)."""
+        """The saved tuner's last /esc/states again, as they were published:
+        the earlier ones as sent, then the last one (a state file without
+        it, or of an earlier interval: its update with no throughput)."""
         t_k, index = self._steps.t_k, self._steps.index
+        for msg in self._resent:
+            if to_s(msg.header.stamp) < t_k - 1e-6:
+                self._state_pub.publish(msg)
         if self._published is not None:
             step, sets = step_from_record(self._published, len(self._tuner.params))
             if step.index == index and abs(step.t - t_k) <= 1e-6:

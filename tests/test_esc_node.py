@@ -53,19 +53,21 @@ def test_tuner_sets_publishes_ignores_bad_input_and_resumes(floor, start_tuner, 
     assert "ignoring" in drain(tuner)
 
     # SIGKILL, restart: it resumes where it was.
-    before = floor.states[-1]
+    sent, before = list(floor.states), floor.states[-1]
     tuner.send_signal(signal.SIGKILL)
     tuner.wait(10)
     assert before.parameters[0].applied_raw != 8.0  # so a restart from theta_0 would show
     n = len(floor.states)
     tuner = start_tuner(state_file)
     floor.spin_until(lambda: floor.gamma() == pytest.approx(before.parameters[0].applied_raw))
-    # It publishes its last state again, as it was: a tuner killed between saving and
-    # publishing it would otherwise leave that update without its throughput.
-    floor.spin_until(lambda: len(floor.states) > n)
-    again = floor.states[n]
-    assert (again.header.stamp, again.update_index, again.throughput, again.parameters) == \
-        (before.header.stamp, before.update_index, before.throughput, before.parameters)
+    # It publishes its last states again, as they were, oldest first: a tuner killed between
+    # saving and publishing one would otherwise leave that update without its throughput, and
+    # a recorder respawned just before would miss those it had not got from the killed one.
+    floor.spin_until(lambda: len(floor.states) >= n + len(sent))
+    again = floor.states[n:]
+    assert len(again) == len(sent)
+    assert [(m.header.stamp, m.update_index, m.throughput, m.parameters) for m in again] == \
+        [(m.header.stamp, m.update_index, m.throughput, m.parameters) for m in sent]
     t += 60.0
     floor.spin_until(lambda: floor.pub.get_subscription_count() >= 1)
     after = floor.step(t, _plant(floor.gamma()))

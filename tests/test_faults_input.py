@@ -293,18 +293,27 @@ def test_an_overflowing_step_holds_and_saves_nothing(sim_floor, start_tuner, tmp
     assert "held: law step at t=0 s overflows" in drain(tuner)
 
 
+def _nominal_zero(d):
+    d["state"]["y_nom"] = 0.0
+
+
 @pytest.mark.ros
-def test_tuner_refuses_to_start_on_a_bad_state_file(tmp_path):
+@pytest.mark.parametrize("spoil, why", [
+    (_nominal_zero, "malformed ESC state: state.y_nom (the nominal throughput) must be > 0, got 0.0"),
+    (lambda d: d.update(sent=[3]), "sent must be a list of strings (serialized /esc/state messages, base64)"),
+    (lambda d: d.update(sent=["AAEAAP8="]), "a saved /esc/state does not decode"),
+], ids=["law state", "sent not strings", "sent not a message"])
+def test_tuner_refuses_to_start_on_a_bad_state_file(tmp_path, spoil, why):
     state_file = tmp_path / "esc.json"
     d = _state()
     d["params"][0]["node"] = "stand_in"
-    d["state"]["y_nom"] = 0.0
+    spoil(d)
     state_file.write_text(json.dumps(d))
     proc = tuner_process(state_file, {"set_timeout_s": "1.0"})
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2
-    assert out.strip().splitlines() == [f"esc_tuner_node: cannot resume from {state_file}: malformed ESC state: "
-                                        "state.y_nom (the nominal throughput) must be > 0, got 0.0"]
+    lines = out.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"esc_tuner_node: cannot resume from {state_file}: {why}"), out
 
 
 # --- -p arguments -------------------------------------------------------------

@@ -32,7 +32,7 @@ class Floor:
     def __init__(self, ctx):
         import rclpy
 
-        from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
+        from fc_ros.qos import ESC_STATE_QOS, THROUGHPUT_QOS
         from msgs_schema.msg import EscState, Throughput
 
         self.node = rclpy.create_node("stand_in", context=ctx)
@@ -43,7 +43,7 @@ class Floor:
         self.executor.add_node(self.node)
         self.pub = self.node.create_publisher(Throughput, "/throughput", THROUGHPUT_QOS)
         self.states = []
-        self.node.create_subscription(EscState, "/esc/state", self.states.append, LATCHED_QOS)
+        self.node.create_subscription(EscState, "/esc/state", self.states.append, ESC_STATE_QOS)
         self.Throughput = Throughput
 
     def spin_until(self, cond, timeout_s=20.0):
