@@ -35,7 +35,7 @@ def test_a_stop_signal_to_fc_run_stops_every_node_and_keeps_the_run_so_far(tmp_p
     assert len(run.processes()) == 5  # fc-run and four nodes
     run.proc.send_signal(sig)
     code, _, err = run.finish(60)
-    assert code == 128 + sig
+    assert code == 128 + sig, err
     assert f"{sig.name} received" in err
     assert _gone(run), "no node outlives fc-run"
     assert run.summary()["config"]["incomplete"] == f"{sig.name} received"
@@ -133,7 +133,7 @@ def _respawned(run: Run, module: str, old: int, timeout_s: float = 60.0) -> int:
         time.sleep(0.05)
 
 
-@pytest.mark.slow  # it can lose an update: docs/faults.md "Known gaps", a tuner killed right after a recorder
+@pytest.mark.slow  # about 2 min: CI runs the slow mark
 def test_every_node_killed_in_turn_some_twice_gives_the_undisturbed_run(tmp_path, undisturbed):
     run = Run(tmp_path / "run", *RESPAWN_ARGS, "--respawn")
     for module, t_s in KILLS:

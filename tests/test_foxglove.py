@@ -227,6 +227,33 @@ def test_bad_client_input_is_refused_and_the_graph_never_notices(graph):
     assert _planner_gamma(graph) == 8.0
 
 
+OVERSIZED = 17 << 20
+"""A frame over foxglove-sdk's 16 MiB limit (its WebSocket layer's maximum frame size)."""
+
+
+def test_an_oversized_frame_ends_only_its_senders_connection(graph):
+    """The SDK refuses a frame over its limit by dropping the connection that sent it; a
+    client connected beside it goes on being served, and the graph does not notice."""
+    from websockets.exceptions import ConnectionClosed
+
+    other, sender = Client(graph.port), Client(graph.port)
+    _window(graph, 0)
+    ch = other.pump(lambda: other.channels.get("/throughput"))
+    sender.pump(lambda: sender.channels.get("/throughput"))
+    other.send({"op": "subscribe", "subscriptions": [{"id": 2, "channelId": ch["id"]}]})
+    with pytest.raises(ConnectionClosed):
+        sender.ws.send(b"\x02" + bytes(OVERSIZED))  # a service call request, 17 MiB long
+        sender.pump(lambda: False, timeout_s=30.0)
+    for k in range(1, 100):
+        _window(graph, k)
+        other.pump(functools.partial(_served_or_late, other, time.monotonic() + 0.2))
+        if any(f[0] == 2 for f in other.frames):
+            break
+    assert any(f[0] == 2 for f in other.frames), "the other client is still served"
+    assert graph.bridge.poll() is None
+    assert _planner_gamma(graph) == 8.0
+
+
 def _served_or_late(client: Client, deadline: float) -> bool:
     return any(f[0] == 2 for f in client.frames) or time.monotonic() > deadline
 
