@@ -27,6 +27,21 @@ def local_ray():
 
 
 @pytest.fixture
+def drawn(monkeypatch):
+    """The matplotlib figures the code under test closes, kept open for the test to read
+    what was drawn (series, labels) rather than the size of a file."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figures = []
+    monkeypatch.setattr(plt, "close", figures.append)
+    yield figures
+    for fig in figures:
+        fig.clf()
+
+
+@pytest.fixture
 def rclpy_context():
     """An initialised rclpy context of its own, shut down after the test."""
     import rclpy

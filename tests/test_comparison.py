@@ -202,7 +202,7 @@ def test_refinement_stays_in_the_ranges_and_at_the_models_resolution():
 
 
 # --- one tiny study ----------------------------------------------------------
-def test_a_tiny_study_writes_its_table_and_plots_and_a_rerun_runs_nothing(tmp_path, local_ray, capsys):
+def test_a_tiny_study_writes_its_table_and_plots_and_a_rerun_runs_nothing(tmp_path, local_ray, capsys, drawn):
     argv = ["tuners", "--out", str(tmp_path), "--scenarios", "rq3_rho2", "--methods", "esc,fixed", "--hours",
             "0.25", "--seeds", "2", "--grid", "2", "--sweep-seeds", "1", "--refine", "0", "--jobs", "1"]
     assert experiments.main(argv) == 0
@@ -210,6 +210,13 @@ def test_a_tiny_study_writes_its_table_and_plots_and_a_rerun_runs_nothing(tmp_pa
     assert "4 runs, 0 already done, 4 to run" in out and "6 runs, 0 already done, 6 to run" in out
     for name in ("results.md", "results.json", "rq3_rho2.png"):
         assert (tmp_path / name).stat().st_size > 0
+    (fig,) = [f for f in drawn if f.axes and f.axes[0].get_title().startswith("rq3_rho2 ")]
+    assert [ax.get_ylabel() for ax in fig.axes] == ["throughput /h (30-min mean)", "gamma applied", "rho applied"]
+    for ax in fig.axes:  # one series per tuner on each panel, the oracle's among them
+        assert sorted(ln.get_label() for ln in ax.get_lines() if not ln.get_label().startswith("_")) == \
+            ["esc", "fixed", "oracle"]
+    (fixed_rho,) = [ln for ln in fig.axes[2].get_lines() if ln.get_label() == "fixed"]
+    assert len(set(fixed_rho.get_ydata())) == 1, "the fixed policy holds rho"
     runs = {p.stem: json.loads(p.read_text()) for p in (tmp_path / "runs").iterdir()}
     assert sorted(runs) == sorted([f"rq3_rho2_{m}_s{s}" for m in ("esc", "fixed") for s in (1, 2)]
                                   + ["oracle_MAP1_r300_s1", "oracle_MAP1_r300_s2"]

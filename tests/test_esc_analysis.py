@@ -46,7 +46,7 @@ def run_main(capsys, *argv):
     return code, out, err
 
 
-def test_rq1_finds_the_dither_peak_in_throughput(tmp_path, capsys):
+def test_rq1_finds_the_dither_peak_in_throughput(tmp_path, capsys, drawn):
     run = write_run(tmp_path)
     code, out, err = run_main(capsys, "rq1", str(run))
     assert code == 0, err
@@ -58,6 +58,18 @@ def test_rq1_finds_the_dither_peak_in_throughput(tmp_path, capsys):
     assert abs(fig["dither_period_min"] - 2 * math.pi / OMEGA / 60) < 6.0
     assert fig["throughput_peak_db"] > 15.0
     assert (run / "rq1_gamma.png").stat().st_size > 0
+    (drawn_fig,) = drawn
+    top, bottom = drawn_fig.axes
+    assert (top.get_ylabel(), bottom.get_ylabel()) == ("gamma PSD [dB re floor]", "throughput PSD [dB re floor]")
+    assert top.get_title().startswith(f"RQ1: throughput peak {fig['throughput_peak_db']:.1f} dB")
+    assert bottom.get_xlabel() == "frequency [mHz]"
+    for ax in (top, bottom):
+        psd, dither = ax.get_lines()[0], [ln for ln in ax.get_lines() if ln.get_linestyle() == "--"]
+        assert len(psd.get_xdata()) == fig["n_samples"] // 2   # every bin but 0 Hz
+        assert [list(ln.get_xdata()) for ln in dither] == [[fig["dither_freq_hz"] * 1e3] * 2]
+    # the throughput spectrum peaks at the dither's bin
+    psd = bottom.get_lines()[0]
+    assert abs(psd.get_xdata()[np.argmax(psd.get_ydata())] * 1e-3 - OMEGA / (2 * math.pi)) <= bin_hz
 
 
 def test_rq1_no_response_gives_no_peak(tmp_path, capsys):
@@ -66,7 +78,7 @@ def test_rq1_no_response_gives_no_peak(tmp_path, capsys):
     assert json.loads(out)["throughput_peak_db"] < 10.0
 
 
-def test_rq2_recovers_the_delay_within_one_sample(tmp_path, capsys):
+def test_rq2_recovers_the_delay_within_one_sample(tmp_path, capsys, drawn):
     out_png = tmp_path / "xcorr.png"
     code, out, err = run_main(capsys, "rq2", str(write_run(tmp_path)), "--out", str(out_png))
     assert code == 0, err
@@ -74,6 +86,12 @@ def test_rq2_recovers_the_delay_within_one_sample(tmp_path, capsys):
     assert abs(fig["peak_lag_min"] - DELAY_S / 60) <= WINDOW_S / 60
     assert fig["peak_r"] > 0.5
     assert out_png.stat().st_size > 0 and fig["png"] == str(out_png)
+    (ax,) = drawn[0].axes
+    assert ax.get_xlabel() == "lag of throughput behind gamma [min]"
+    assert ax.get_title() == f"RQ2: peak r={fig['peak_r']:.2f} at {fig['peak_lag_min']:.1f} min"
+    curve, peak = ax.get_lines()
+    assert list(peak.get_xdata()) == [fig["peak_lag_min"]] * 2
+    assert max(curve.get_ydata()) == pytest.approx(fig["peak_r"], abs=1e-9)
 
 
 def test_rq2_negative_response_is_found_at_the_same_lag(tmp_path, capsys):

@@ -361,15 +361,23 @@ def test_a_tuner_frozen_while_a_set_is_answered_takes_the_answer(sim_floor, star
     import os
     import signal
 
+    from rcl_interfaces.msg import SetParametersResult
+
     tuner = start_tuner(tmp_path / "esc.json", {"set_timeout_s": "3.0"})
     sim_floor.spin_until(lambda: sim_floor.gamma() == 8.0 and sim_floor.pub.get_subscription_count() >= 1)
+    stopped: list[float] = []
+
+    def stop_the_tuner(_params):  # the tuner's set has come: stop it before it gets the answer
+        if not stopped:
+            os.kill(tuner.pid, signal.SIGSTOP)
+            stopped.append(time.monotonic())
+        return SetParametersResult(successful=True)
+
+    sim_floor.node.add_on_set_parameters_callback(stop_the_tuner)
     sim_floor.window(60.0, 80)
-    time.sleep(0.5)  # the tuner takes the window and asks stand_in to set gamma; stand_in does not spin yet
-    os.kill(tuner.pid, signal.SIGSTOP)
-    deadline = time.monotonic() + 0.5
-    while time.monotonic() < deadline:  # stand_in answers while the tuner is stopped
+    sim_floor.spin_until(lambda: stopped)  # stand_in answers while the tuner is stopped
+    while time.monotonic() < stopped[0] + 3.5:  # stopped beyond set_timeout_s since the set was sent
         sim_floor.executor.spin_once(timeout_sec=0.05)
-    time.sleep(3.5)  # beyond set_timeout_s since the set was sent
     os.kill(tuner.pid, signal.SIGCONT)
     sim_floor.spin_until(lambda: sim_floor.states and sim_floor.states[-1].header.stamp.sec == 60)
     state = sim_floor.states[-1].parameters[0]

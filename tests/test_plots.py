@@ -8,14 +8,6 @@ import pytest
 from fc_harness import plots
 
 
-@pytest.fixture
-def drawn(monkeypatch):
-    """The figures the plots would have closed, kept for the test."""
-    figures = []
-    monkeypatch.setattr(plots.plt, "close", figures.append)
-    return figures
-
-
 def _summary(updates=True):
     t_end = np.arange(1, 121) * 60.0  # two hours of 1-min windows
     rate = 3000.0 + 10.0 * np.arange(120)
