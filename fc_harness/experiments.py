@@ -257,6 +257,7 @@ def exp_optimum(a: argparse.Namespace, out: Path) -> None:
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(out / "optimum.png", dpi=110)
+    plt.close(fig)
 
 
 def exp_transfer(a: argparse.Namespace, out: Path) -> None:

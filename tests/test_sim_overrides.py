@@ -4,6 +4,7 @@ the in-process runs; unknown, harness-owned and bad values are refused by name."
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 import yaml
 from helpers.floors import GOOD
@@ -188,7 +189,7 @@ def _fake_summary(rate_per_hour: float, hours: float) -> dict:
 
 
 @pytest.mark.parametrize("shape, interior", [("peak", True), ("rising", False)])
-def test_the_optimum_study_finds_an_interior_optimum_only_where_there_is_one(tmp_path, monkeypatch, shape,
+def test_the_optimum_study_finds_an_interior_optimum_only_where_there_is_one(tmp_path, monkeypatch, drawn, shape,
                                                                               interior):
     lo, hi = load_floor("MAP2").tuning_ranges["gamma"]
     seen: dict[str, RunSpec] = {}
@@ -210,6 +211,12 @@ def test_the_optimum_study_finds_an_interior_optimum_only_where_there_is_one(tmp
     assert len(rows) == 6
     assert [r["interior"] for r in rows] == [interior] * 6
     assert (tmp_path / "optimum.png").exists()
+    (ax,) = drawn[-1].axes
+    assert ax.get_xlabel() == "gamma (dig cost, fixed)" and ax.get_ylabel() == "throughput vs gamma 0.5 (%)"
+    assert [c.get_label() for c in ax.containers] == [r["condition"] for r in rows]   # an error-bar series each
+    for c in ax.containers:
+        y = c.lines[0].get_ydata()
+        assert y[0] == 0.0 and (np.argmax(y) not in (0, len(y) - 1)) == interior
 
 
 def test_experiments_pass_esc_overrides_to_esc_runs_and_keep_fixed_runs_shareable(tmp_path, captured):

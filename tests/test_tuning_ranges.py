@@ -286,7 +286,7 @@ def test_the_range_tool_brackets_the_transition_of_the_plans_the_floor_asks_for(
                    if not lower <= g < upper)
 
 
-def test_the_range_tool_writes_json_and_a_plot(tmp_path, local_ray):
+def test_the_range_tool_writes_json_and_a_plot(tmp_path, local_ray, drawn):
     path = tmp_path / "small5.yaml"
     path.write_text(yaml.safe_dump(SMALL5))
     out = tmp_path / "ranges"
@@ -305,6 +305,13 @@ def test_the_range_tool_writes_json_and_a_plot(tmp_path, local_ray):
     assert result["tuning"]["gamma"][0] < result["tuning"]["gamma"][1]
     assert "--samples 20" in result["command"]
     assert (out / "small5_ranges.png").stat().st_size > 0
+    shares, actions, spectrum = drawn[-1].axes[:3]
+    digs = next(ln for ln in actions.get_lines() if ln.get_label() == "digs / plan")
+    assert list(digs.get_xdata()) == result["grid"] and list(digs.get_ydata()) == result["curves"]["digs_per_plan"]
+    bars = [p.get_height() for p in spectrum.patches if p.get_label() != f"range [{result['tuning']['gamma'][0]:g}, "
+                                                                            f"{result['tuning']['gamma'][1]:g}]"]
+    assert sum(bars) == pytest.approx(100.0)   # every plan change in one bar or another
+    assert shares.get_ylabel() == "% of plans" and spectrum.get_ylabel() == "% of plan changes"
     assert result["weights"] == {"name": "count", "alpha": 1.0, "beta": 1.0}
     assert result["spectrum"] == here["spectrum"] and result["spectrum"]["plan_changes"] > 0
 
