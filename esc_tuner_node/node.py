@@ -70,6 +70,10 @@ from fc_ros.run_id import RunFilter
 from fc_ros.time import to_msg, to_s
 from msgs_schema.msg import EscParameter, EscState, Throughput
 
+STATES_KEPT = THROUGHPUT_QOS.depth
+"""/esc/state messages kept in the state file and published again on resume: as far back as the
+simulator's windows reach (50 updates, 250 sim min at the default dt_s)."""
+
 
 def parameter_msg(s: ParameterState, set_ok: bool, reason: str) -> EscParameter:
     return EscParameter(
@@ -87,7 +91,7 @@ class EscTunerNode(Node):
         check_overrides(self)  # before anything is set on other nodes
         self._p = p
         self._resumed, self._published = False, None  # the last /esc/state saved with the state (_publish)
-        self._sent: deque[str] = deque(maxlen=THROUGHPUT_QOS.depth)  # the last saved ones as sent (_republish)
+        self._sent: deque[str] = deque(maxlen=STATES_KEPT)  # the last saved ones as sent (_republish)
         self._resent: list[EscState] = []  # those of the state file resumed from
         self._tuner = self._load_or_create(p, per_param)
         try:
