@@ -38,7 +38,6 @@ rejects or does not answer.
 
 from __future__ import annotations
 
-import base64
 import math
 import sys
 from collections import deque
@@ -46,15 +45,14 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from rcl_interfaces.msg import ParameterEvent, ParameterType
+from rcl_interfaces.msg import ParameterEvent
 from rclpy.clock import JumpThreshold, ROSClock
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import qos_profile_parameter_events
-from rclpy.serialization import deserialize_message, serialize_message
 from std_srvs.srv import Trigger
 
-from esc_tuner_node import state_file
+from esc_tuner_node import messages, state_file
 from esc_tuner_node.esc import ParameterState
 from esc_tuner_node.intake import Refused, WindowIntake
 from esc_tuner_node.lockstep import Step, UpdateSteps, step_from_record, step_record
@@ -67,19 +65,12 @@ from fc_ros.launch import StartupError, run_node
 from fc_ros.params import check_overrides, start_overrides
 from fc_ros.qos import ESC_STATE_QOS, THROUGHPUT_QOS
 from fc_ros.run_id import RunFilter
-from fc_ros.time import to_msg, to_s
-from msgs_schema.msg import EscParameter, EscState, Throughput
+from fc_ros.time import to_s
+from msgs_schema.msg import EscState, Throughput
 
 STATES_KEPT = THROUGHPUT_QOS.depth
 """/esc/state messages kept in the state file and published again on resume: as far back as the
 simulator's windows reach (50 updates, 250 sim min at the default dt_s)."""
-
-
-def parameter_msg(s: ParameterState, set_ok: bool, reason: str) -> EscParameter:
-    return EscParameter(
-        node=s.node, name=s.name, lower=s.lower, upper=s.upper, omega=s.omega, theta_hat=s.theta_hat,
-        dither=s.dither, amplitude=s.amplitude, applied=s.applied, applied_raw=s.applied_raw, high_passed=s.high_passed,
-        demodulated=s.demodulated, gradient=s.gradient, set_ok=set_ok, reason=reason)
 
 
 class EscTunerNode(Node):
@@ -142,12 +133,10 @@ class EscTunerNode(Node):
         if path and Path(path).exists():
             try:
                 tuner, self._published, sent = state_file.load(path, p["method"], p["tuned"])
-                self._sent.extend(sent)
-                self._resent = [deserialize_message(base64.b64decode(m), EscState) for m in sent]
+                self._resent = messages.decode(sent)
             except (OSError, ValueError) as err:
                 raise StartupError(f"cannot resume from {path}: {err}") from err
-            except Exception as err:  # noqa: BLE001 - rclpy raises its own error for bytes that do not decode
-                raise StartupError(f"cannot resume from {path}: a saved /esc/state does not decode ({err})") from err
+            self._sent.extend(sent)
             self.get_logger().info(f"resuming from {path} at t={tuner.t_s:g} s")
             self._resumed = True
             return tuner
@@ -207,8 +196,7 @@ class EscTunerNode(Node):
     # --- operators -------------------------------------------------------
     def _on_parameter_event(self, event: ParameterEvent) -> None:
         for param in event.changed_parameters:
-            v = param.value
-            value = float(v.double_value if v.type == ParameterType.PARAMETER_DOUBLE else v.integer_value)
+            value = messages.event_value(param)
             if (said := self._overrides.changed(event.node.lstrip("/"), param.name, value)) is not None:
                 self.get_logger().warning(said)
                 if self._overrides.policy == "recenter":
@@ -270,19 +258,15 @@ class EscTunerNode(Node):
         by default the answers to the step's sets. A step that saves is saved
         first, with what is published (a tuner killed in between publishes it
         again on restart, :meth:`_republish`)."""
-        states, y = self._tuner.states(), step.y
+        states = self._tuner.states()
         if sets is None:
             default = (not step.hold_reason and self._p["active"], step.hold_reason)
             sets = [self._results.get(i, default) for i in range(len(states))]
-        nominal = self._tuner.nominal_throughput
-        msg = EscState(run_id=self._run.run_id, update_index=step.index, active=self._p["active"],
-                       throughput=float(y),
-                       throughput_normalised=float(y / nominal) if nominal and math.isfinite(y) else math.nan)
-        msg.header.stamp = to_msg(step.t)
-        msg.parameters = [parameter_msg(s, ok, reason) for s, (ok, reason) in zip(states, sets)]
+        msg = messages.state_msg(step, states, sets, self._run.run_id, self._p["active"],
+                                 self._tuner.nominal_throughput)
         if step.save:
             self._published = step_record(step, sets)
-            self._sent.append(base64.b64encode(serialize_message(msg)).decode("ascii"))
+            self._sent.append(messages.encode(msg))
             self._save()
         self._state_pub.publish(msg)
 
