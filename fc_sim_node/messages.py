@@ -1,9 +1,10 @@
-"""The simulator's ROS messages: a throughput window, the stations' status, the floor view."""
+"""The simulator's ROS messages: a throughput window, the stations' status, the floor view, a diagnostic."""
 
 from __future__ import annotations
 
 from collections.abc import Iterable
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from visualization_msgs.msg import MarkerArray
 
 from fc_ros.time import to_msg
@@ -56,3 +57,15 @@ def floor_msg(t_s: float, sim: Simulation) -> MarkerArray:
         "stations": [(x * m, y * m, online) for x, y, online in snap["stations"]],
     }
     return floor_markers(scaled, to_msg(t_s))
+
+
+def diagnostic_msg(what: str, level: bytes, message: str, t_s: float, hardware_id: str,
+                   planner_timeouts: int) -> DiagnosticArray:
+    """One status named ``fc_sim_node: <what>``, stamped with sim time ``t_s``."""
+    msg = DiagnosticArray()
+    msg.header.stamp = to_msg(t_s)
+    msg.status = [DiagnosticStatus(level=level, name=f"fc_sim_node: {what}", message=message,
+                                   hardware_id=hardware_id,
+                                   values=[KeyValue(key="sim_time_s", value=f"{t_s:g}"),
+                                           KeyValue(key="planner_timeouts", value=str(planner_timeouts))])]
+    return msg

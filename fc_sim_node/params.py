@@ -74,6 +74,15 @@ def aged_floor_settings(p: dict) -> dict:
     return {k: p[k] for k in AGED_FLOOR_KEYS}
 
 
+RUN_KEYS = (*AGED_FLOOR_KEYS, "duration_s", "lockstep", "sync_period_s", "clock_period_s")
+"""The settings a checkpoint must share with the run that resumes it."""
+
+
+def run_settings(p: dict) -> dict:
+    """The settings of parameters ``p`` a checkpoint is saved with and resumed at (``RUN_KEYS``)."""
+    return {k: p[k] for k in RUN_KEYS}
+
+
 def scenario_events(p: dict) -> list[ScenarioEvent]:
     """Station logout/login events from the node's parameters."""
     if p["logout_fraction"] <= 0.0:

@@ -1,0 +1,130 @@
+"""How the simulator node's run starts and ends, without ROS: resuming from
+a checkpoint file or starting from an aged floor file, the start-up waits,
+and the run's summary. The node passes ROS's part (messages as bytes, its
+conditions as callables).
+"""
+
+from __future__ import annotations
+
+import base64
+import dataclasses
+from collections import deque
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from fc_sim_node import checkpoint
+from fc_sim_node.config import SimConfig
+from fc_sim_node.digout import Planner
+from fc_sim_node.floor import Floor
+from fc_sim_node.simulation import Simulation
+
+
+class CannotStart(Exception):
+    """The simulation cannot start as asked; the message says why."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Resumed:
+    """A run resumed from its checkpoint: the simulation, the run schedule's
+    state (:meth:`fc_sim_node.schedule.RunSchedule.to_dict`), the planner
+    timeouts counted so far and the windows it had published last, serialized."""
+
+    sim: Simulation
+    loop: dict[str, float | None]
+    planner_timeouts: int
+    sent: list[bytes]
+
+
+def save(path: Path | str, sim: Simulation, run: dict[str, Any], loop: Mapping[str, float | None],
+         planner_timeouts: int, sent: Iterable[bytes]) -> None:
+    """The checkpoint :func:`resume` reads; fc_bag.fsio.WriteError when it cannot be written."""
+    state = {"loop": dict(loop), "planner_timeouts": planner_timeouts,
+             "sent": [base64.b64encode(m).decode("ascii") for m in sent]}
+    checkpoint.save(path, sim, run, state)
+
+
+def resume(path: Path | str, floor: Floor, plan: Planner, run: dict[str, Any]) -> Resumed:
+    """The run :func:`save` left in ``path``, saved with the settings ``run``;
+    CannotStart (``cannot resume from <path>: ...``) for a file that does not
+    read, of another run or with a saved window that does not decode."""
+    try:
+        sim, state = checkpoint.load(path, floor, plan, run)
+        loop, timeouts = dict(state["loop"]), int(state["planner_timeouts"])
+    except (OSError, checkpoint.CheckpointError, KeyError, TypeError, ValueError) as err:
+        raise CannotStart(f"cannot resume from {path}: {err}") from err
+    try:
+        sent = [base64.b64decode(m) for m in state.get("sent", [])]
+    except (TypeError, ValueError) as err:
+        raise CannotStart(f"cannot resume from {path}: a saved window does not decode ({err})") from err
+    return Resumed(sim, loop, timeouts, sent)
+
+
+def from_aged_floor(path: Path | str, floor: Floor, config: SimConfig, plan: Planner,
+                    settings: dict[str, Any]) -> tuple[Simulation, float]:
+    """The simulation aged in ``path`` (at ``settings``), at ``config``'s rho
+    (a respawn after the tuner moved rho), and the rho it was aged at.
+    CannotStart for a file that does not read, was aged at other settings or
+    with another config (rho aside; the message names the first difference)."""
+    try:
+        sim, _ = checkpoint.load(path, floor, plan, settings)
+    except (OSError, checkpoint.CheckpointError) as err:
+        raise CannotStart(f"cannot start from the aged floor: {err}") from err
+    aged_rho = sim.cfg.rho
+    differs = dataclasses.replace(sim.cfg, rho=config.rho).first_difference(config)
+    if differs:
+        raise CannotStart(f"cannot start from the aged floor {path}: aged with {differs}")
+    if aged_rho != config.rho:
+        sim.set_rho(config.rho)
+    return sim, aged_rho
+
+
+class Waits:
+    """Conditions waited for in turn, each for at most ``timeout_s`` (wall
+    seconds on ``clock``) from the first :meth:`poll` that finds it not ready."""
+
+    def __init__(self, timeout_s: float, clock: Callable[[], float]):
+        self.timeout_s, self._clock = timeout_s, clock
+        self._waits: deque[tuple[Callable[[], bool], Exception, Callable[[], None] | None]] = deque()
+        self._deadline: float | None = None
+
+    def add(self, ready: Callable[[], bool], error: Exception, then: Callable[[], None] | None = None) -> None:
+        """Wait for ``ready()``; raise ``error`` when it is not within the
+        timeout; call ``then()`` once it is (it may add further waits)."""
+        self._waits.append((ready, error, then))
+
+    def poll(self) -> bool:
+        """Whether every wait is over; raises the error of the one still not
+        ready ``timeout_s`` after it began."""
+        while self._waits:
+            ready, error, then = self._waits[0]
+            if not ready():
+                now_s = self._clock()
+                self._deadline = now_s + self.timeout_s if self._deadline is None else self._deadline
+                if now_s > self._deadline:
+                    raise error
+                return False
+            self._waits.popleft()
+            self._deadline = None
+            if then is not None:
+                then()
+        return True
+
+
+def incomplete(now_s: float, duration_s: float, finished: bool, stop_signal: str) -> str | None:
+    """Why a run at sim time ``now_s`` has not reached ``duration_s`` (0: runs
+    until stopped); None when it has (``finished``) or runs until stopped."""
+    if finished or duration_s <= 0:
+        return None
+    by = f" by {stop_signal}" if stop_signal else ""
+    return (f"stopped{by} at t={now_s:g} s, before the end of the run (duration_s {duration_s:g}): "
+            "the run is incomplete")
+
+
+def summary(sim: Simulation, run_id: str, planner_timeouts: int, run_wall_s: float, incomplete: str | None,
+            other_runs_ignored: Mapping[str, int]) -> dict[str, Any]:
+    """The run's summary as ``/sim_summary`` carries it: the simulation's,
+    with ``incomplete`` and ``other_runs_ignored`` only when there are."""
+    return {**sim.summary(), "run_id": run_id, "planner_timeouts": planner_timeouts, "run_wall_s": run_wall_s,
+            **({"incomplete": incomplete} if incomplete else {}),
+            **({"other_runs_ignored": dict(other_runs_ignored)} if other_runs_ignored else {})}
