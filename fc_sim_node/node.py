@@ -285,7 +285,7 @@ def _spin(node: SimNode) -> None:
     except (KeyboardInterrupt, ExternalShutdownException, RuntimeError):
         if node.context.ok():
             raise
-    if run.sim is not None and (why := run.incomplete()) is not None and node._p["require_full_run"]:
+    if run.sim is not None and not run.before_sim and (why := run.incomplete()) and node._p["require_full_run"]:
         print(f"fc_sim_node: error: {why}", file=sys.stderr, flush=True)
         raise SystemExit(3)
 

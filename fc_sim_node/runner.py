@@ -92,6 +92,7 @@ class Runner:
         self._floor, self._config, self._plan, self._resuming = floor, config, plan, resuming
         self._settings = {"run": run, "aged": aged}
         self.state, self.stop_signal, self.finished = State.STARTING, "", False  # finished: reached duration_s
+        self.before_sim = False
         self.sim: Simulation | None = None
         self.schedule: RunSchedule | None = None
         self._hold: SyncHold | None = None
@@ -143,8 +144,11 @@ class Runner:
                            p["sync_period_s"] if syncs else None, p["floor_view_period_s"] or None, saved)
 
     def stop(self, signal_name: str) -> None:
-        """End the run where it is: the next step, or a plan's wait (:meth:`check_stop`), sees it."""
-        self.stop_signal = self.stop_signal or signal_name
+        """End the run where it is: the next step, or a plan's wait (:meth:`check_stop`), sees it.
+        ``before_sim``: the first stop came before the simulation existed (nothing ran, as
+        a signal before the node is made)."""
+        if not self.stop_signal:
+            self.stop_signal, self.before_sim = signal_name, self.sim is None
 
     def check_stop(self) -> None:
         """Raise Stopped once a stop signal came."""

@@ -224,6 +224,14 @@ def test_a_stop_before_the_run_starts_publishes_nothing():
     run.stop("SIGTERM")
     assert run.step() is None and run.state is State.DONE
     assert not _kinds(port, "summary", "clock")
+    assert not run.before_sim and run.incomplete().startswith("stopped by SIGTERM at t=0 s")
+
+
+def test_a_stop_before_the_simulation_exists_is_told_apart():
+    run, port, clock, _ = _runner()
+    run.stop("SIGINT")
+    assert run.before_sim
+    assert run.step() is None and run.state is State.DONE and run.sim is None
 
 
 def test_the_end_waits_for_the_summarys_readers_within_the_startup_timeout():
