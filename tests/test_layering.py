@@ -60,3 +60,24 @@ def test_the_simulators_sub_models_name_their_peers_not_import_them():
     sub_models = {f"fc_sim_node.{m}" for m in ("digout", "lanes", "stations", "storage")}
     for m in sub_models:
         assert not graph[m] & sub_models, f"{m} imports {sorted(graph[m] & sub_models)}: use a Protocol"
+
+
+def test_the_simulator_nodes_run_is_plain_python():
+    """fc_sim_node.runner and everything it imports (the hold, pacing, start and
+    summary, the model) imports neither rclpy nor a ROS message package."""
+    graph = _module_graph()
+    seen, todo = set(), ["fc_sim_node.runner"]
+    while todo:
+        module = todo.pop()
+        if module not in seen:
+            seen.add(module)
+            todo.extend(graph[module])
+    assert {"fc_sim_node.sync", "fc_sim_node.pacing", "fc_sim_node.lifecycle"} <= seen
+    for module in sorted(seen):
+        path = ROOT.joinpath(*module.split(".")).with_suffix(".py")
+        path = path if path.exists() else path.with_suffix("") / "__init__.py"
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            ros = [n for n in names if n.split(".")[0] == "rclpy" or n.split(".")[0].endswith("_msgs")]
+            assert not ros, f"{module} imports {ros}"
