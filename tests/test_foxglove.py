@@ -163,8 +163,8 @@ def test_the_bridge_forwards_cdr_an_independent_decoder_reads(graph):
     decoded = {d.window_end.sec: d for d in (_decode(ch, f[2]) for f in client.frames if f[0] == 7)}
     plain = {m.window_end.sec: m for m in graph.got}
     assert sorted(plain) == [60, 120, 180, 240] and {120, 180, 240} <= set(decoded) <= set(plain)
-    for t, m in plain.items():
-        d = decoded[t]
+    for t, d in decoded.items():  # window 0 too when the bridge served it from the history
+        m = plain[t]
         assert (d.completed, d.rate_per_hour, d.rho, list(d.station_ids), list(d.station_completed), d.run_id) == \
             (m.completed, m.rate_per_hour, m.rho, list(m.station_ids), list(m.station_completed), m.run_id)
     times = [f[1] for f in client.frames if f[0] == 7]
