@@ -40,16 +40,18 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from collections import deque
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from rcl_interfaces.msg import ParameterEvent
-from rclpy.clock import JumpThreshold, ROSClock
+from rclpy.clock import Clock, ClockType, JumpThreshold, ROSClock
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import qos_profile_parameter_events
+from rclpy.timer import Timer
 from std_srvs.srv import Trigger
 
 from esc_tuner_node import messages, state_file
@@ -68,6 +70,8 @@ from fc_ros.run_id import RunFilter
 from fc_ros.time import to_s
 from msgs_schema.msg import EscState, Throughput
 
+SUBSCRIBERS_CHECK_S = 0.05
+"""Wall seconds between looks at /esc/state's subscribers while a resumed tuner waits for them."""
 STATES_KEPT = THROUGHPUT_QOS.depth
 """/esc/state messages kept in the state file and published again on resume: as far back as the
 simulator's windows reach (50 updates, 250 sim min at the default dt_s)."""
@@ -115,8 +119,29 @@ class EscTunerNode(Node):
         self._send(self._tuner.states())
 
     def _listen(self) -> None:
-        """Publish the last states again after a resume, then take windows."""
+        """Publish the last states again after a resume, once ``/esc/state`` has
+        ``wait_for_subscribers`` subscribers (or after ``set_timeout_s``), then take windows."""
         self._starting = False
+        need = self._p["wait_for_subscribers"]
+        if self._resumed and self._steps.t_k > 0 and self._state_pub.get_subscription_count() < need:
+            give_up = time.monotonic() + self.get_parameter("set_timeout_s").value
+            timer: list[Timer] = []
+
+            def check() -> None:
+                have = self._state_pub.get_subscription_count()
+                if have < need and time.monotonic() < give_up:
+                    return
+                self.destroy_timer(timer[0])
+                if have < need:
+                    self.get_logger().warning(f"/esc/state has {have} of its {need} subscribers "
+                                              "(wait_for_subscribers); publishing the saved states again anyway")
+                self._go_on()
+
+            timer.append(self.create_timer(SUBSCRIBERS_CHECK_S, check, clock=Clock(clock_type=ClockType.STEADY_TIME)))
+            return
+        self._go_on()
+
+    def _go_on(self) -> None:
         if self._resumed and self._steps.t_k > 0:
             # The last states, again, as they were published: the process this one replaces
             # may have saved the last one and died before publishing it (a simulator in

@@ -45,6 +45,9 @@ PARAMS = (
               "~/resume), recenter (restart theta_hat at their value) or ignore (the next update overwrites it)",
               read_only=True, choices=OVERRIDE_POLICIES),
     ParamSpec("set_timeout_s", 10.0, "Wall seconds to wait for a set_parameters answer", 0.1, 3600.0),
+    ParamSpec("wait_for_subscribers", 0, "A resumed tuner publishes its saved states again once /esc/state has "
+              "this many subscribers (a respawned recorder among them), or after set_timeout_s", 0, 100,
+              read_only=True),
 )
 
 

@@ -212,7 +212,9 @@ def build_graph(args: argparse.Namespace, out: Path) -> tuple[Graph, dict]:
     gamma0 = default_initial("gamma", ranges) if args.gamma is None else args.gamma
     run_id = uuid.uuid4().hex[:12]  # on every window and ESC state: another run's messages are ignored
     esc_params = {"active": args.policy == "esc", "tuned": tuned, "state_file": str(out / "esc_state.json"),
-                  "use_sim_time": True, "pick_capacity": capacity, "seed": args.seed, "run_id": run_id}
+                  "use_sim_time": True, "pick_capacity": capacity, "seed": args.seed, "run_id": run_id,
+                  # /esc/state's readers: the simulator, this process, the recorder (and the bridge)
+                  "wait_for_subscribers": 3 + (args.foxglove is not None)}
     planner = planner_params(args, gamma0)
     initial = {"gamma": gamma0, "rho": args.rho, "alpha": planner["alpha"]}
     for name in tuned:
