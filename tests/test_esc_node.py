@@ -248,3 +248,44 @@ def test_a_node_that_never_comes_stops_the_tuner_naming_its_service(tmp_path):
     assert proc.returncode == 2
     assert "esc_tuner_node: setting nobody/gamma failed: /nobody/set_parameters is not available" in out
     assert time.monotonic() - t0 < 30
+
+
+def test_a_resumed_tuner_waits_for_its_subscribers_before_publishing_again(floor, start_tuner, tmp_path):
+    """With ``wait_for_subscribers`` 2, a resumed tuner publishes its saved states again once
+    a second reader of /esc/state (a respawned recorder, in fc-run) has matched it, or, with
+    a warning, after ``set_timeout_s``."""
+    import rclpy
+
+    from fc_ros.qos import ESC_STATE_QOS
+    from msgs_schema.msg import EscState
+
+    state_file = tmp_path / "esc.json"
+    tuner = start_tuner(state_file)
+    floor.spin_until(lambda: floor.gamma() == 8.0 and floor.pub.get_subscription_count() >= 1)
+    for t in (60.0, 120.0):
+        floor.step(t, _plant(floor.gamma()))
+    waited = "/esc/state has 1 of its 2 subscribers (wait_for_subscribers)"
+
+    # One reader only: it publishes again after set_timeout_s, saying so.
+    tuner.send_signal(signal.SIGKILL)
+    tuner.wait(10)
+    n = len(floor.states)
+    tuner = start_tuner(state_file, extra={"wait_for_subscribers": "2", "set_timeout_s": "3.0"})
+    floor.spin_until(lambda: len(floor.states) >= n + 2, timeout_s=30.0)
+    tuner.send_signal(signal.SIGINT)
+    assert waited in tuner.communicate(timeout=20)[0]
+
+    # A second reader: it publishes again as soon as that one has matched, well before the timeout.
+    n, late = len(floor.states), []
+    reader = rclpy.create_node("late_reader", context=floor.node.context)
+    reader.create_subscription(EscState, "/esc/state", late.append, ESC_STATE_QOS)
+    floor.executor.add_node(reader)
+    try:
+        tuner = start_tuner(state_file, extra={"wait_for_subscribers": "2", "set_timeout_s": "60.0"})
+        floor.spin_until(lambda: len(floor.states) >= n + 2 and len(late) >= 2, timeout_s=30.0)
+        assert [m.update_index for m in late[-2:]] == [m.update_index for m in floor.states[n:n + 2]] == [1, 2]
+        tuner.send_signal(signal.SIGINT)
+        assert waited not in tuner.communicate(timeout=20)[0]
+    finally:
+        floor.executor.remove_node(reader)
+        reader.destroy_node()
