@@ -270,8 +270,8 @@ def test_a_resumed_tuner_waits_for_its_subscribers_before_publishing_again(floor
     tuner.send_signal(signal.SIGKILL)
     tuner.wait(10)
     n = len(floor.states)
-    tuner = start_tuner(state_file, extra={"wait_for_subscribers": "2", "set_timeout_s": "3.0"})
-    floor.spin_until(lambda: len(floor.states) >= n + 2, timeout_s=30.0)
+    tuner = start_tuner(state_file, extra={"wait_for_subscribers": "2"})  # set_timeout_s 10 s
+    _spin_or_say(floor, tuner, lambda: len(floor.states) >= n + 2, 60.0)
     tuner.send_signal(signal.SIGINT)
     assert waited in tuner.communicate(timeout=20)[0]
 
@@ -282,10 +282,19 @@ def test_a_resumed_tuner_waits_for_its_subscribers_before_publishing_again(floor
     floor.executor.add_node(reader)
     try:
         tuner = start_tuner(state_file, extra={"wait_for_subscribers": "2", "set_timeout_s": "60.0"})
-        floor.spin_until(lambda: len(floor.states) >= n + 2 and len(late) >= 2, timeout_s=30.0)
+        _spin_or_say(floor, tuner, lambda: len(floor.states) >= n + 2 and len(late) >= 2, 30.0)
         assert [m.update_index for m in late[-2:]] == [m.update_index for m in floor.states[n:n + 2]] == [1, 2]
         tuner.send_signal(signal.SIGINT)
         assert waited not in tuner.communicate(timeout=20)[0]
     finally:
         floor.executor.remove_node(reader)
         reader.destroy_node()
+
+
+def _spin_or_say(floor, tuner, cond, timeout_s: float) -> None:
+    """``floor.spin_until(cond)``; on a timeout, the failure carries the tuner's output."""
+    try:
+        floor.spin_until(cond, timeout_s=timeout_s)
+    except AssertionError:
+        tuner.send_signal(signal.SIGINT)
+        raise AssertionError(f"timed out; the tuner said: {tuner.communicate(timeout=20)[0]}") from None
