@@ -31,12 +31,18 @@ first 4 s, so that nodes starting one after another find each other at once (the
 PROFILE_ENVS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 """The variables naming FastDDS's default profile file: FastDDS 2 (Jazzy) reads the first,
 FastDDS 3 the second."""
+TRANSPORT_ENV = "FASTDDS_BUILTIN_TRANSPORTS"
+"""FastDDS's choice of built-in transports. A graph's processes use UDPv4 on loopback only,
+unless the variable is set already: with shared memory as well (FastDDS's default), a
+node respawned after a SIGKILL could match its peers and yet receive nothing, the segments
+of the killed process still held (eProsima/Fast-DDS#5053)."""
 
 
 def isolated_env(domain_id: int | None = None) -> dict[str, str]:
     """This process's environment on a DDS domain of its own, loopback only, with
     :data:`DISCOVERY_PROFILE` in both :data:`PROFILE_ENVS` unless either is set already
-    (a profile of the user's own, kept as it is).
+    (a profile of the user's own, kept as it is), and UDPv4 as the only transport
+    (:data:`TRANSPORT_ENV`) unless that is set already.
 
     ``domain_id`` None picks one at random in 1..200 (233 and above fail).
     """
@@ -47,6 +53,7 @@ def isolated_env(domain_id: int | None = None) -> dict[str, str]:
     env["PYTHONUNBUFFERED"] = "1"
     if not any(env.get(name) for name in PROFILE_ENVS):
         env.update(dict.fromkeys(PROFILE_ENVS, str(DISCOVERY_PROFILE)))
+    env.setdefault(TRANSPORT_ENV, "UDPv4")
     return env
 
 

@@ -106,3 +106,14 @@ def test_a_graph_gets_the_discovery_profile_unless_one_is_set_and_fastdds_parses
     node = "import rclpy; rclpy.init(); rclpy.create_node('profile_check').destroy_node(); rclpy.shutdown()"
     proc = subprocess.run([sys.executable, "-c", node], env=env, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and "XMLPARSER" not in proc.stdout + proc.stderr, proc.stdout + proc.stderr
+
+
+def test_a_graph_uses_udp_only_unless_the_user_chose_the_transports(monkeypatch):
+    """Shared memory could leave a node respawned after a SIGKILL deaf to its peers, so a
+    graph's processes run on UDPv4; a transport choice of the user's own is kept."""
+    from fc_harness.graph import TRANSPORT_ENV
+
+    monkeypatch.delenv(TRANSPORT_ENV, raising=False)
+    assert isolated_env()[TRANSPORT_ENV] == "UDPv4"
+    monkeypatch.setenv(TRANSPORT_ENV, "DEFAULT")
+    assert isolated_env()[TRANSPORT_ENV] == "DEFAULT"
