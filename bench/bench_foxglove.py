@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import socket
 import statistics
 import subprocess
@@ -24,6 +25,9 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+
+UNKNOWN = re.compile(r"Unknown channel ID: (\d+)")
+"""The status a subscription to a channel the server does not (yet) know gets."""
 
 
 def _free_port() -> int:
@@ -72,6 +76,10 @@ class Client(threading.Thread):
                 new = [c["id"] for c in msg["channels"] if c["id"] not in subscribed]
                 subscribed.update(new)
                 ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": c, "channelId": c} for c in new]}))
+            elif msg.get("op") == "status" and (unknown := UNKNOWN.fullmatch(msg.get("message", ""))):
+                # foxglove-sdk 0.30.3 can advertise a channel before it takes subscriptions to it
+                c = int(unknown[1])
+                ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": c, "channelId": c}]}))
 
 
 def _run(map_name: str, robots: int, hours: float, foxglove: bool, rtf: float = 0.0) -> dict:

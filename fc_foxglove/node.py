@@ -43,7 +43,7 @@ from rosgraph_msgs.msg import Clock
 from fc_bag.recorder import request_qos
 from fc_bag.ros_glue import import_type
 from fc_bag.schema import SchemaNotFoundError, message_definition
-from fc_ros.launch import run_node
+from fc_ros.launch import run_node, spin_events
 from fc_ros.params import ParamSpec, declare, values
 from fc_ros.time import to_s
 
@@ -258,7 +258,7 @@ class FoxgloveBridge(Node, ServerListener):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node("fc_foxglove", FoxgloveBridge, args=args)
+    return run_node("fc_foxglove", FoxgloveBridge, spin=spin_events, args=args)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,8 @@ from typing import TypeVar
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -30,18 +31,29 @@ class StartupError(Exception):
     """A node refused to start (bad parameter, unreadable map, ...)."""
 
 
-def spin_until_shutdown(node: Node) -> None:
+def spin_until_shutdown(node: Node, events: bool = False) -> None:
     """Serve ``node``'s callbacks until its context shuts down (Ctrl-C, SIGTERM).
+
+    ``events``: on rclpy's EventsExecutor (experimental in Jazzy; it
+    dispatches in C++), for a node that moves many messages: a message
+    costs a tenth of the CPU it costs on the
+    SingleThreadedExecutor (docs/architecture.md "Executors").
 
     Each wait is bounded by ``WAKE_PERIOD_S``: rclpy 7.1.6 can miss the
     wake-up of a wait when a signal shuts the context down (seen about once
     in 15 runs under load, the node then never exits), so the loop looks at
     the context again at least that often. Work never waits for the period.
     """
-    executor = SingleThreadedExecutor(context=node.context)
+    executor: Executor = EventsExecutor(context=node.context) if events \
+        else SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
     while node.context.ok():
         executor.spin_once(timeout_sec=WAKE_PERIOD_S)
+
+
+def spin_events(node: Node) -> None:
+    """:func:`spin_until_shutdown` on the EventsExecutor."""
+    spin_until_shutdown(node, events=True)
 
 
 def _own_stop_signals(on_stop: Callable[[str], None]) -> Callable[[Node], None]:

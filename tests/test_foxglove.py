@@ -15,6 +15,7 @@ from __future__ import annotations
 import collections
 import functools
 import json
+import re
 import signal
 import socket
 import struct
@@ -66,9 +67,16 @@ class Client:
         self.frames: list[tuple[int, int, bytes]] = []  # (subscription id, log time, payload)
         self.texts: list[dict] = []
         self.times: list[int] = []  # the server's time messages, ns
+        self.asked: dict[int, int] = {}  # channel id -> subscription id
 
     def send(self, op: dict) -> None:
         self.ws.send(json.dumps(op))
+
+    def subscribe(self, sub_id: int, channel_id: int) -> None:
+        """Subscribe, and again should the server say the channel is unknown: foxglove-sdk
+        0.30.3 can advertise a channel to a client before it takes subscriptions to it."""
+        self.asked[channel_id] = sub_id
+        self.send({"op": "subscribe", "subscriptions": [{"id": sub_id, "channelId": channel_id}]})
 
     def pump(self, until, timeout_s: float = 20.0):
         """Read server messages until ``until()`` is true; return it."""
@@ -90,6 +98,10 @@ class Client:
                 continue
             msg = json.loads(raw)
             self.texts.append(msg)
+            unknown = re.fullmatch(r"Unknown channel ID: (\d+)", msg.get("message", ""))
+            if msg.get("op") == "status" and unknown and int(unknown[1]) in self.asked:
+                time.sleep(0.05)
+                self.subscribe(self.asked[int(unknown[1])], int(unknown[1]))
             if msg.get("op") == "advertise":
                 self.channels.update({c["topic"]: c for c in msg["channels"]})
         return got
@@ -150,7 +162,7 @@ def test_the_bridge_forwards_cdr_an_independent_decoder_reads(graph):
     ch = client.pump(lambda: client.channels.get("/throughput"))
     assert (ch["encoding"], ch["schemaName"], ch["schemaEncoding"]) == ("cdr", "msgs_schema/msg/Throughput",
                                                                         "ros2msg")
-    client.send({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": ch["id"]}]})
+    client.subscribe(7, ch["id"])
     for k in range(1, 4):
         time.sleep(0.2)
         _window(graph, k)
@@ -212,7 +224,7 @@ def test_bad_client_input_is_refused_and_the_graph_never_notices(graph):
     client.ws.send(b"\xff\x00garbage")
     client.send({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": 987654}]})  # no such channel
     client.send({"op": "no such op"})
-    client.send({"op": "subscribe", "subscriptions": [{"id": 2, "channelId": ch["id"]}]})
+    client.subscribe(2, ch["id"])
     refused = [m["message"] for m in client.pump(lambda: [m for m in client.texts if m.get("op") == "status"]
                                                  if len([m for m in client.texts if m.get("op") == "status"]) >= 4
                                                  else None)]
@@ -240,7 +252,7 @@ def test_an_oversized_frame_ends_only_its_senders_connection(graph):
     _window(graph, 0)
     ch = other.pump(lambda: other.channels.get("/throughput"))
     sender.pump(lambda: sender.channels.get("/throughput"))
-    other.send({"op": "subscribe", "subscriptions": [{"id": 2, "channelId": ch["id"]}]})
+    other.subscribe(2, ch["id"])
     with pytest.raises(ConnectionClosed):
         sender.ws.send(b"\x02" + bytes(OVERSIZED))  # a service call request, 17 MiB long
         sender.pump(lambda: False, timeout_s=30.0)
@@ -322,7 +334,7 @@ def test_fc_run_foxglove_serves_the_running_graph(tmp_path):
     try:
         client = Client(port)
         ch = client.pump(lambda: client.channels.get("/esc/state"), timeout_s=60.0)
-        client.send({"op": "subscribe", "subscriptions": [{"id": 3, "channelId": ch["id"]}]})
+        client.subscribe(3, ch["id"])
         client.pump(lambda: any(f[0] == 3 for f in client.frames), timeout_s=60.0)
         state = _decode(ch, next(f[2] for f in client.frames if f[0] == 3))
         assert {p.name for p in state.parameters} == {"gamma", "rho"}
@@ -373,7 +385,7 @@ def test_a_slow_set_holds_up_no_data(rclpy_context, tmp_path):
                 break
             time.sleep(0.2)
         ch = client.channels["/throughput"]
-        client.send({"op": "subscribe", "subscriptions": [{"id": 5, "channelId": ch["id"]}]})
+        client.subscribe(5, ch["id"])
         client.send({"op": "subscribeParameterUpdates", "parameterNames": ["/slow_node.x"]})
         client.send({"op": "setParameters", "parameters": [{"name": "/slow_node.x", "value": 2.0, "type": "float64"}],
                      "id": "s"})
