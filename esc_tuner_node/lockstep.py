@@ -15,9 +15,7 @@ a window ends at or after ``t_k + dt_s``, closes the interval with one
 - **update**: the law stepped; ``states`` are the values to apply now.
 
 More than ``max_held_replay`` intervals with no window at all (a simulator
-that was away) close in one held step. The node saves each step it
-publishes with the tuner's state (:func:`step_record`), and a restarted
-tuner publishes the last one again exactly (:func:`step_from_record`). The simulator's side of lockstep (it
+that was away) close in one held step. The simulator's side of lockstep (it
 holds sim time at each sync point until the tuner's step for it is out) is
 :class:`fc_sim_node.schedule.RunSchedule`.
 """
@@ -25,11 +23,10 @@ holds sim time at each sync point until the tuner's step for it is out) is
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from esc_tuner_node.checks import json_number, json_object
 from esc_tuner_node.esc import ParameterState
 from esc_tuner_node.throughput import TIME_EPS_S, interval_throughput
 from esc_tuner_node.tuners import Tuner
@@ -125,27 +122,3 @@ class UpdateSteps:
             self.tuner.hold(t_to)
         return Step(t_to, self.index, math.nan, hold_reason=f"skipped {n} updates: no throughput windows",
                     warning=f"no throughput windows from t={t_from:g} to {t_to:g} s: {n} updates skipped in one hold")
-
-
-def step_record(step: Step, sets: Sequence[tuple[bool, str]]) -> dict[str, Any]:
-    """``step`` as published, with each parameter's (set_ok, reason), as JSON:
-    what a restarted tuner publishes again (:func:`step_from_record`)."""
-    return {"t": step.t, "index": step.index, "y": step.y if math.isfinite(step.y) else None,
-            "hold_reason": step.hold_reason, "sets": [[ok, reason] for ok, reason in sets]}
-
-
-def step_from_record(raw: object, n_params: int) -> tuple[Step, list[tuple[bool, str]]]:
-    """The step and sets of a :func:`step_record` for ``n_params`` parameters
-    (the step not to be saved again); ValueError naming a bad field."""
-    d = json_object(raw, "published", {"t", "index", "y", "hold_reason", "sets"})
-    if not isinstance(d["index"], int) or isinstance(d["index"], bool):
-        raise ValueError(f"published.index must be an integer, got {d['index']!r}")
-    if not isinstance(d["hold_reason"], str):
-        raise ValueError(f"published.hold_reason must be a string, got {d['hold_reason']!r}")
-    sets = d["sets"]
-    if not (isinstance(sets, list) and len(sets) == n_params and all(
-            isinstance(x, list) and len(x) == 2 and isinstance(x[0], bool) and isinstance(x[1], str) for x in sets)):
-        raise ValueError(f"published.sets must be {n_params} [set_ok, reason] pairs, got {sets!r}")
-    y = math.nan if d["y"] is None else json_number(d["y"], "published.y")
-    step = Step(json_number(d["t"], "published.t"), d["index"], y, hold_reason=d["hold_reason"], save=False)
-    return step, [(ok, reason) for ok, reason in sets]

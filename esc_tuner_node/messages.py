@@ -1,14 +1,12 @@
-"""The tuner's ROS messages: ``/esc/state`` for a step, its serialized form
-in the state file, and the value a parameter event carries."""
+"""The tuner's ROS messages: ``/esc/state`` for a step, and the value a
+parameter event carries."""
 
 from __future__ import annotations
 
-import base64
 import math
 from collections.abc import Sequence
 
 from rcl_interfaces.msg import Parameter, ParameterType
-from rclpy.serialization import deserialize_message, serialize_message
 
 from esc_tuner_node.esc import ParameterState
 from esc_tuner_node.lockstep import Step
@@ -34,19 +32,6 @@ def state_msg(step: Step, states: Sequence[ParameterState], sets: Sequence[tuple
     msg.header.stamp = to_msg(step.t)
     msg.parameters = [parameter_msg(s, ok, reason) for s, (ok, reason) in zip(states, sets)]
     return msg
-
-
-def encode(msg: EscState) -> str:
-    """``msg`` serialized (CDR) in base64, as the state file keeps it."""
-    return base64.b64encode(serialize_message(msg)).decode("ascii")
-
-
-def decode(saved: Sequence[str]) -> list[EscState]:
-    """The messages :func:`encode` gave; ValueError for one that does not decode."""
-    try:
-        return [deserialize_message(base64.b64decode(m, validate=True), EscState) for m in saved]
-    except Exception as err:  # noqa: BLE001 - rclpy raises its own error for bytes that do not decode
-        raise ValueError(f"a saved /esc/state does not decode ({err})") from err
 
 
 def event_value(param: Parameter) -> float:

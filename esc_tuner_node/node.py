@@ -15,7 +15,7 @@ has ``<name>.node``, ``.lower``, ``.upper``, ``.initial``, ``.omega`` and
 ``.integer`` (and ``.oracle``, the value the ``oracle`` method holds, required
 with it): :mod:`esc_tuner_node.params`. With ``state_file`` set, the tuner's
 state is saved after each update and a restarted tuner resumes from it
-(:mod:`esc_tuner_node.state_file`).
+(:mod:`esc_tuner_node.resume`).
 
 Windows it refuses, with a warning, before they reach the law or the state
 file: NaN or negative throughput, and those :class:`esc_tuner_node.intake.WindowIntake`
@@ -40,41 +40,34 @@ from __future__ import annotations
 
 import math
 import sys
-import time
-from collections import deque
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from rcl_interfaces.msg import ParameterEvent
-from rclpy.clock import Clock, ClockType, JumpThreshold, ROSClock
+from rclpy.clock import JumpThreshold, ROSClock
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import qos_profile_parameter_events
-from rclpy.timer import Timer
 from std_srvs.srv import Trigger
 
-from esc_tuner_node import messages, state_file
+from esc_tuner_node import messages, resume, state_file
 from esc_tuner_node.esc import ParameterState
 from esc_tuner_node.intake import Refused, WindowIntake
-from esc_tuner_node.lockstep import Step, UpdateSteps, step_from_record, step_record
+from esc_tuner_node.lockstep import Step, UpdateSteps
 from esc_tuner_node.operators import Overrides
 from esc_tuner_node.params import declare_all, law_settings, tuned_parameters
+from esc_tuner_node.resume import STATES_KEPT
 from esc_tuner_node.setter import ParameterSetter, Results
 from esc_tuner_node.tuners import METHODS, Tuner, make_tuner
 from fc_bag.fsio import WriteError
+from fc_ros.history import History
 from fc_ros.launch import StartupError, run_node
 from fc_ros.params import check_overrides, start_overrides
 from fc_ros.qos import ESC_STATE_QOS, THROUGHPUT_QOS
 from fc_ros.run_id import RunFilter
 from fc_ros.time import to_s
 from msgs_schema.msg import EscState, Throughput
-
-SUBSCRIBERS_CHECK_S = 0.05
-"""Wall seconds between looks at /esc/state's subscribers while a resumed tuner waits for them."""
-STATES_KEPT = THROUGHPUT_QOS.depth
-"""/esc/state messages kept in the state file and published again on resume: as far back as the
-simulator's windows reach (50 updates, 250 sim min at the default dt_s)."""
 
 
 class EscTunerNode(Node):
@@ -85,9 +78,8 @@ class EscTunerNode(Node):
         p, per_param = declare_all(self)
         check_overrides(self)  # before anything is set on other nodes
         self._p = p
-        self._resumed, self._published = False, None  # the last /esc/state saved with the state (_publish)
-        self._sent: deque[str] = deque(maxlen=STATES_KEPT)  # the last saved ones as sent (_republish)
-        self._resent: list[EscState] = []  # those of the state file resumed from
+        self._resumed = False
+        self._sent = History(EscState, STATES_KEPT)  # the last /esc/states saved, as sent (_republish)
         self._tuner = self._load_or_create(p, per_param)
         try:
             self._overrides = Overrides(p["manual_override"], self._tuner, p["method"])
@@ -119,34 +111,26 @@ class EscTunerNode(Node):
         self._send(self._tuner.states())
 
     def _listen(self) -> None:
-        """Publish the last states again after a resume, once ``/esc/state`` has
-        ``wait_for_subscribers`` subscribers (or after ``set_timeout_s``), then take windows."""
+        """Take windows; a resumed tuner first publishes its last states again,
+        once ``/esc/state`` has its readers (:func:`esc_tuner_node.resume.wait_for_readers`)."""
         self._starting = False
-        need = self._p["wait_for_subscribers"]
-        if self._resumed and self._steps.t_k > 0 and self._state_pub.get_subscription_count() < need:
-            give_up = time.monotonic() + self.get_parameter("set_timeout_s").value
-            timer: list[Timer] = []
+        if self._resumed and self._steps.t_k > 0:
+            resume.wait_for_readers(self, self._state_pub, self._p["wait_for_subscribers"],
+                                    self.get_parameter("set_timeout_s").value, self._republish,
+                                    self.get_logger().warning)
+        else:
+            self._go_on()
 
-            def check() -> None:
-                have = self._state_pub.get_subscription_count()
-                if have < need and time.monotonic() < give_up:
-                    return
-                self.destroy_timer(timer[0])
-                if have < need:
-                    self.get_logger().warning(f"/esc/state has {have} of its {need} subscribers "
-                                              "(wait_for_subscribers); publishing the saved states again anyway")
-                self._go_on()
-
-            timer.append(self.create_timer(SUBSCRIBERS_CHECK_S, check, clock=Clock(clock_type=ClockType.STEADY_TIME)))
-            return
+    def _republish(self) -> None:
+        """The last states again, as they were published (:func:`esc_tuner_node.resume.replay`), then windows."""
+        again, unsent = resume.replay(self._sent, self._steps.t_k, self._steps.index)
+        for msg in again:
+            self._state_pub.publish(msg)
+        if unsent is not None:
+            self._publish(unsent)
         self._go_on()
 
     def _go_on(self) -> None:
-        if self._resumed and self._steps.t_k > 0:
-            # The last states, again, as they were published: the process this one replaces
-            # may have saved the last one and died before publishing it (a simulator in
-            # lockstep waits for it), or before a respawned recorder got its history.
-            self._republish()
         self.create_subscription(Throughput, "/throughput", self._on_window, THROUGHPUT_QOS)
         self._put_back()  # an operator who set a value while the start-up sets were out
 
@@ -157,11 +141,9 @@ class EscTunerNode(Node):
         path = p["state_file"]
         if path and Path(path).exists():
             try:
-                tuner, self._published, sent = state_file.load(path, p["method"], p["tuned"])
-                self._resent = messages.decode(sent)
-            except (OSError, ValueError) as err:
-                raise StartupError(f"cannot resume from {path}: {err}") from err
-            self._sent.extend(sent)
+                tuner, self._sent = resume.load(path, p["method"], p["tuned"])
+            except ValueError as err:
+                raise StartupError(str(err)) from err
             self.get_logger().info(f"resuming from {path} at t={tuner.t_s:g} s")
             self._resumed = True
             return tuner
@@ -177,7 +159,7 @@ class EscTunerNode(Node):
         """The state to ``state_file``; a write that fails (a full disk) is logged and the previous state stays."""
         if self._p["state_file"]:
             try:
-                state_file.save(self._p["state_file"], self._tuner, self._published, list(self._sent))
+                state_file.save(self._p["state_file"], self._tuner, self._sent.encoded())
             except WriteError as err:
                 self.get_logger().error(f"state not saved: {err}")
 
@@ -278,37 +260,20 @@ class EscTunerNode(Node):
             self._inflight = step
             self._send(step.states)
 
-    def _publish(self, step: Step, sets: list[tuple[bool, str]] | None = None) -> None:
-        """/esc/state for ``step``; ``sets``: each parameter's (set_ok, reason),
-        by default the answers to the step's sets. A step that saves is saved
+    def _publish(self, step: Step) -> None:
+        """/esc/state for ``step``, each parameter with the answer to the step's
+        set (by default, the step's hold reason). A step that saves is saved
         first, with what is published (a tuner killed in between publishes it
         again on restart, :meth:`_republish`)."""
         states = self._tuner.states()
-        if sets is None:
-            default = (not step.hold_reason and self._p["active"], step.hold_reason)
-            sets = [self._results.get(i, default) for i in range(len(states))]
+        default = (not step.hold_reason and self._p["active"], step.hold_reason)
+        sets = [self._results.get(i, default) for i in range(len(states))]
         msg = messages.state_msg(step, states, sets, self._run.run_id, self._p["active"],
                                  self._tuner.nominal_throughput)
         if step.save:
-            self._published = step_record(step, sets)
-            self._sent.append(messages.encode(msg))
+            self._sent.append(msg)
             self._save()
         self._state_pub.publish(msg)
-
-    def _republish(self) -> None:
-        """The saved tuner's last /esc/states again, as they were published:
-        the earlier ones as sent, then the last one (a state file without
-        it, or of an earlier interval: its update with no throughput)."""
-        t_k, index = self._steps.t_k, self._steps.index
-        for msg in self._resent:
-            if to_s(msg.header.stamp) < t_k - 1e-6:
-                self._state_pub.publish(msg)
-        if self._published is not None:
-            step, sets = step_from_record(self._published, len(self._tuner.params))
-            if step.index == index and abs(step.t - t_k) <= 1e-6:
-                self._publish(step, sets)
-                return
-        self._publish(Step(t_k, index, math.nan, save=False))
 
 
 def main(args=None) -> int:

@@ -301,7 +301,7 @@ def _nominal_zero(d):
 @pytest.mark.parametrize("spoil, why", [
     (_nominal_zero, "malformed ESC state: state.y_nom (the nominal throughput) must be > 0, got 0.0"),
     (lambda d: d.update(sent=[3]), "sent must be a list of strings (serialized /esc/state messages, base64)"),
-    (lambda d: d.update(sent=["AAEAAP8="]), "a saved /esc/state does not decode"),
+    (lambda d: d.update(sent=["AAEAAP8="]), "saved message 0 does not decode as EscState"),
 ], ids=["law state", "sent not strings", "sent not a message"])
 def test_tuner_refuses_to_start_on_a_bad_state_file(tmp_path, spoil, why):
     state_file = tmp_path / "esc.json"

@@ -2,13 +2,12 @@
 update interval, held, measured or applied, as the node and the in-process
 mode both take them."""
 
-import json
 import math
 
 import pytest
 
 from esc_tuner_node.esc import EscSettings, TunedParameter
-from esc_tuner_node.lockstep import MAX_HELD_REPLAY, Step, UpdateSteps, step_from_record, step_record
+from esc_tuner_node.lockstep import MAX_HELD_REPLAY, UpdateSteps
 from esc_tuner_node.tuners import make_tuner, tuner_from_dict
 from fc_sim_node.schedule import RunSchedule
 
@@ -100,28 +99,6 @@ def test_a_resumed_tuner_goes_on_from_its_saved_interval():
     steps.offer(windows(300, 900))  # windows already used are left out, not counted again
     step = steps.next()
     assert (step.t, step.index, step.y) == (900.0, 3, 600.0)
-
-
-@pytest.mark.parametrize("step", [Step(300.0, 1, 612.5), Step(600.0, 2, math.nan, hold_reason="missing windows")])
-def test_a_published_step_round_trips_through_its_record(step):
-    sets = [(False, "too high")]
-    record = json.loads(json.dumps(step_record(step, sets), allow_nan=False))
-    again, sets_again = step_from_record(record, 1)
-    assert sets_again == sets and not again.save
-    assert (again.t, again.index, again.hold_reason) == (step.t, step.index, step.hold_reason)
-    assert again.y == step.y or (math.isnan(again.y) and math.isnan(step.y))
-
-
-@pytest.mark.parametrize(("change", "message"), [
-    ({"index": 1.5}, "published.index must be an integer"),
-    ({"y": "a lot"}, "published.y"),
-    ({"sets": [[True, "ok"], [True, "ok"]]}, "published.sets must be 1 .set_ok, reason. pairs"),
-    ({"extra": 1}, "published.extra: unknown field"),
-])
-def test_a_bad_record_is_refused_naming_the_field(change, message):
-    record = {**step_record(Step(300.0, 1, 600.0), [(True, "")]), **change}
-    with pytest.raises(ValueError, match=message):
-        step_from_record(record, 1)
 
 
 # --- the simulator's side: the instants a run stops at ---------------------------------
