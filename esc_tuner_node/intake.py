@@ -38,7 +38,7 @@ A refused window changes nothing: it is as if it never came.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any, NamedTuple
 
 from esc_tuner_node.throughput import TIME_EPS_S
@@ -53,6 +53,9 @@ RATE_SPAN_S = 60.0
 """A window shorter than this is judged over this span: whether a station
 finishes a pick inside a few seconds is luck, so a short window's rate says
 little about the floor."""
+
+STALE_WARNED_EVERY = 100
+"""Stale windows are warned about once, then every this many (:class:`RefusalLog`)."""
 
 
 class Refused(NamedTuple):
@@ -139,3 +142,24 @@ class WindowIntake:
                                   f"{RATE_MARGIN:g} x the stations' pick capacity of {self._pick_capacity:g} "
                                   f"per hour")
         return None
+
+
+class RefusalLog:
+    """What to tell the user about refused windows: each one and why, but the
+    stale ones (a restarted tuner receives up to 50 at once) only the first
+    time and every :data:`STALE_WARNED_EVERY` after, with how many so far."""
+
+    def __init__(self) -> None:
+        self.stale = 0
+
+    def warnings(self, refused: Iterable[Refused]) -> list[str]:
+        """The warnings for ``refused``, in their order."""
+        said = []
+        for r in refused:
+            if not r.stale:
+                said.append(f"ignoring a throughput window: {r.reason}")
+                continue
+            self.stale += 1
+            if self.stale == 1 or self.stale % STALE_WARNED_EVERY == 0:
+                said.append(f"ignoring stale throughput windows ({self.stale} so far)")
+        return said

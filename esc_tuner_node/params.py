@@ -10,7 +10,7 @@ from rclpy.node import Node
 from esc_tuner_node.esc import MAX_NOMINAL_WINDOWS, EscSettings, TunedParameter
 from esc_tuner_node.operators import OVERRIDE_POLICIES
 from esc_tuner_node.tuned import DEFAULT_TUNED, omega_for
-from esc_tuner_node.tuners import METHODS
+from esc_tuner_node.tuners import METHODS, Tuner, make_tuner
 from fc_ros.params import ParamSpec, declare, values
 from fc_tunables import TUNABLES
 
@@ -77,9 +77,11 @@ def tuned_specs(name: str, n_tuned: int, bounds: tuple[float, float] | None = No
 def declare_all(node: Node) -> tuple[dict, dict]:
     """Declare :data:`PARAMS` and every tuned parameter's settings on ``node``
     (its bounds first, so that a default theta_0 is placed on the range given
-    at start-up); return the values of both."""
+    at start-up); return the values of both. ValueError for an unknown ``method``."""
     declare(node, PARAMS)
     p = values(node, PARAMS)
+    if p["method"] not in METHODS:
+        raise ValueError(f"unknown method {p['method']!r}; choose from {', '.join(METHODS)}")
     specs: list[ParamSpec] = []
     for name in p["tuned"]:
         bounds = [s for s in tuned_specs(name, len(p["tuned"])) if s.name.endswith((".lower", ".upper"))]
@@ -100,6 +102,14 @@ def law_settings(p: dict) -> EscSettings:
         nominal_throughput=p["nominal_throughput"] or None, nominal_windows=p["nominal_windows"],
         adaptive_dither=p["adaptive_dither"], dither_min_fraction=p["dither_min_fraction"],
         dither_gradient_ref=p["dither_gradient_ref"], dither_tau_s=p["dither_tau_s"])
+
+
+def new_tuner(p: dict, per_param: dict, given: set[str]) -> Tuner:
+    """The tuner of ``method`` for the node's parameters ``p``, at theta_0;
+    ``given``: the names set at start-up (an ``<name>.oracle`` counts only
+    when given: no default is valid). ValueError as :func:`make_tuner` raises it."""
+    oracle = {name: per_param[f"{name}.oracle"] for name in p["tuned"] if f"{name}.oracle" in given}
+    return make_tuner(p["method"], tuned_parameters(p, per_param), law_settings(p), p["seed"], oracle)
 
 
 def tuned_parameters(p: dict, per_param: dict) -> list[TunedParameter]:

@@ -21,7 +21,7 @@ import pytest
 from helpers.tuner_node import Floor, drain, tuner_process
 
 from esc_tuner_node.esc import EscSettings, ExtremumSeeker, TunedParameter
-from esc_tuner_node.intake import RATE_MARGIN, WindowIntake
+from esc_tuner_node.intake import RATE_MARGIN, STALE_WARNED_EVERY, RefusalLog, Refused, WindowIntake
 from esc_tuner_node.lockstep import MAX_HELD_REPLAY
 from fc_sim_node.floor import MAX_BLOCKS, MAX_FLOOR_CELLS, FloorError, build_floor, load_floor
 
@@ -89,6 +89,15 @@ def test_a_window_beyond_what_the_stations_can_pick_is_refused():
     # A short window is judged over 60 s: one lucky second is not refused.
     assert intake.offer(row(60, 61, 5), 1e4)[0] == [row(60, 61, 5)]
     assert WindowIntake(0.0, 300.0).offer(row(0, 60, 4_000_000_000), 1e4)[0], "pick_capacity 0: no check"
+
+
+def test_each_refusal_is_told_but_stale_windows_only_now_and_then():
+    log = RefusalLog()
+    stale = Refused(row(0, 60), "ends by t=60 s, already measured", stale=True)
+    assert log.warnings([stale, Refused(row(30, 90), "overlaps"), stale]) == [
+        "ignoring stale throughput windows (1 so far)", "ignoring a throughput window: overlaps"]
+    said = log.warnings([stale] * (STALE_WARNED_EVERY - 2))
+    assert said == [f"ignoring stale throughput windows ({STALE_WARNED_EVERY} so far)"]
 
 
 # --- the ESC state (no ROS) ---------------------------------------------------
