@@ -8,7 +8,7 @@ every set is answered, publishes ``/esc/state``. It takes windows only once its
 initial values are set; a passive tuner (``active:=false``) sets nothing. With
 ``state_file`` a restarted tuner resumes, and publishes its last states again
 once ``/esc/state`` has ``wait_for_subscribers`` subscribers (at most
-``set_timeout_s``; :mod:`esc_tuner_node.resume`). A tuned
+``wait_for_subscribers_s``; :mod:`esc_tuner_node.resume`). A tuned
 parameter set by anyone else follows ``manual_override``
 (:mod:`esc_tuner_node.operators`); ``~/resume`` ends a hold. Parameters:
 :mod:`esc_tuner_node.params`; what it refuses, at start-up (exit 2) and
@@ -94,8 +94,7 @@ class EscTunerNode(Node):
         once ``/esc/state`` has its readers (:func:`esc_tuner_node.resume.wait_for_readers`)."""
         if self._resumed and self._steps.t_k > 0:
             resume.wait_for_readers(self, self._state_pub, self._p["wait_for_subscribers"],
-                                    self.get_parameter("set_timeout_s").value, self._republish,
-                                    self.get_logger().warning)
+                                    self._p["wait_for_subscribers_s"], self._republish, self.get_logger().warning)
         else:
             self._go_on()
 

@@ -46,8 +46,10 @@ PARAMS = (
               read_only=True, choices=OVERRIDE_POLICIES),
     ParamSpec("set_timeout_s", 10.0, "Wall seconds to wait for a set_parameters answer", 0.1, 3600.0),
     ParamSpec("wait_for_subscribers", 0, "A resumed tuner publishes its saved states again once /esc/state has "
-              "this many subscribers (a respawned recorder among them), or after set_timeout_s", 0, 100,
+              "this many subscribers (a respawned recorder among them), or after wait_for_subscribers_s", 0, 100,
               read_only=True),
+    ParamSpec("wait_for_subscribers_s", 10.0, "Longest wait (wall seconds) of a resumed tuner for its "
+              "wait_for_subscribers", 0.0, 3600.0, read_only=True),
 )
 
 

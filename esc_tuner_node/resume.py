@@ -63,8 +63,8 @@ def wait_for_readers(node: Node, pub: Publisher, need: int, timeout_s: float, th
                      warn: Callable[[str], None]) -> None:
     """Call ``then()`` once ``pub`` (``/esc/state``) has ``need`` subscribers
     (``wait_for_subscribers``), at once when it has them, or after
-    ``timeout_s`` wall seconds having told ``warn`` how many it has;
-    ``node`` serves its callbacks meanwhile."""
+    ``timeout_s`` wall seconds (``wait_for_subscribers_s``) having told
+    ``warn`` how many it has; ``node`` serves its callbacks meanwhile."""
     if pub.get_subscription_count() >= need:
         then()
         return

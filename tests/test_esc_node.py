@@ -253,7 +253,7 @@ def test_a_node_that_never_comes_stops_the_tuner_naming_its_service(tmp_path):
 def test_a_resumed_tuner_waits_for_its_subscribers_before_publishing_again(floor, start_tuner, tmp_path):
     """With ``wait_for_subscribers`` 2, a resumed tuner publishes its saved states again once
     a second reader of /esc/state (a respawned recorder, in fc-run) has matched it, or, with
-    a warning, after ``set_timeout_s``."""
+    a warning, after ``wait_for_subscribers_s``."""
     import rclpy
 
     from fc_ros.qos import ESC_STATE_QOS
@@ -266,11 +266,11 @@ def test_a_resumed_tuner_waits_for_its_subscribers_before_publishing_again(floor
         floor.step(t, _plant(floor.gamma()))
     waited = "/esc/state has 1 of its 2 subscribers (wait_for_subscribers)"
 
-    # One reader only: it publishes again after set_timeout_s, saying so.
+    # One reader only: it publishes again after wait_for_subscribers_s, saying so.
     tuner.send_signal(signal.SIGKILL)
     tuner.wait(10)
     n = len(floor.states)
-    tuner = start_tuner(state_file, extra={"wait_for_subscribers": "2"})  # set_timeout_s 10 s
+    tuner = start_tuner(state_file, extra={"wait_for_subscribers": "2"})  # wait_for_subscribers_s 10 s
     _spin_or_say(floor, tuner, lambda: len(floor.states) >= n + 2, 60.0)
     tuner.send_signal(signal.SIGINT)
     assert waited in tuner.communicate(timeout=20)[0]
@@ -281,7 +281,7 @@ def test_a_resumed_tuner_waits_for_its_subscribers_before_publishing_again(floor
     reader.create_subscription(EscState, "/esc/state", late.append, ESC_STATE_QOS)
     floor.executor.add_node(reader)
     try:
-        tuner = start_tuner(state_file, extra={"wait_for_subscribers": "2", "set_timeout_s": "60.0"})
+        tuner = start_tuner(state_file, extra={"wait_for_subscribers": "2", "wait_for_subscribers_s": "60.0"})
         _spin_or_say(floor, tuner, lambda: len(floor.states) >= n + 2 and len(late) >= 2, 30.0)
         assert [m.update_index for m in late[-2:]] == [m.update_index for m in floor.states[n:n + 2]] == [1, 2]
         tuner.send_signal(signal.SIGINT)
