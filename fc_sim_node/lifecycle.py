@@ -1,7 +1,7 @@
 """How the simulator node's run starts and ends, without ROS: resuming from
-a checkpoint file or starting from an aged floor file, the start-up waits,
-and the run's summary. The node passes ROS's part (messages as bytes, its
-conditions as callables).
+a checkpoint file (and the tuned values a resumed node takes) or starting
+from an aged floor file, the start-up waits, and the run's summary. The
+node passes ROS's part (messages as bytes, its conditions as callables).
 """
 
 from __future__ import annotations
@@ -11,13 +11,18 @@ import dataclasses
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from fc_sim_node import checkpoint
 from fc_sim_node.config import SimConfig
 from fc_sim_node.digout import Planner
 from fc_sim_node.floor import Floor
 from fc_sim_node.simulation import Simulation
+from fc_tunables import TUNABLES
+
+TUNED_HERE = tuple(name for name, t in TUNABLES.items() if t.owner == "fc_sim_node")
+"""The tunable parameters the simulator owns (:meth:`Simulation.set_parameter`)."""
+_EPS_S = 1e-6
 
 
 class CannotStart(Exception):
@@ -58,6 +63,32 @@ def resume(path: Path | str, floor: Floor, plan: Planner, run: dict[str, Any]) -
     except (TypeError, ValueError) as err:
         raise CannotStart(f"cannot resume from {path}: a saved window does not decode ({err})") from err
     return Resumed(sim, loop, timeouts, sent)
+
+
+class AppliedParameter(Protocol):
+    """One tuned parameter as ``/esc/state`` reports it (``msgs_schema/EscParameter``)."""
+
+    node: str
+    name: str
+    applied_raw: float
+    set_ok: bool
+
+
+def tuned_values(sim: Simulation) -> dict[str, float]:
+    """The values of ``TUNED_HERE`` in force in ``sim`` (a resumed one: as the tuner last set them)."""
+    return {name: sim.parameter(name) for name in TUNED_HERE}
+
+
+def applied_on(node: str, stamp_s: float, parameters: Iterable[AppliedParameter],
+               t_sync: float) -> dict[str, float]:
+    """After a resume: the values the tuner applied on ``node`` for sync point
+    ``t_sync``, as the ``/esc/state`` stamped ``stamp_s`` (sim s) with
+    ``parameters`` says (it may have set them on the process the resumed one
+    replaces, after the checkpoint); none when that state is of another sync
+    point. Sets that failed are not taken."""
+    if abs(stamp_s - t_sync) > _EPS_S:
+        return {}
+    return {p.name: p.applied_raw for p in parameters if p.node.lstrip("/") == node and p.set_ok}
 
 
 def from_aged_floor(path: Path | str, floor: Floor, config: SimConfig, plan: Planner,

@@ -57,11 +57,11 @@ import sys
 import time
 from collections import deque
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
@@ -81,8 +81,7 @@ from fc_sim_node.messages import diagnostic_msg, floor_msg, station_status_msg, 
 from fc_sim_node.params import PARAMS, aged_floor_settings, run_settings, scenario_events
 from fc_sim_node.runner import RunError, Runner, State
 from fc_sim_node.simulation import SimConfig, Simulation
-from fc_sim_node.sync import Facts
-from fc_tunables import TUNABLES
+from fc_sim_node.sync import Facts, tuner_name
 from msgs_schema.msg import EscState, StationStatus, Throughput
 
 END_ACK_S = 1.0
@@ -129,13 +128,8 @@ class SimNode(Node):
 
     # --- parameters and inputs -------------------------------------------------
     def _on_params_set(self, params) -> None:
-        for param in params:
-            if param.name in TUNABLES and TUNABLES[param.name].owner == "fc_sim_node":
-                if self.run.sim is not None:  # else a resume setting the simulation's own values (nothing is served)
-                    self.run.sim.set_parameter(param.name, param.value)
-            elif param.name == "real_time_factor":
-                self.run.reanchor()
         self._p = values(self, PARAMS)
+        self.run.parameters_set({param.name: param.value for param in params})
         self._planner.timeout_s, self._planner.outage_s = self._p["planner_timeout_s"], self._p["planner_outage_s"]
 
     def _warn_foreign(self, other: str) -> None:
@@ -182,8 +176,8 @@ class SimNode(Node):
         self._planner.timeouts = resumed.planner_timeouts
         for msg in sent:
             self._publish_window(msg)
-        self.set_parameters([rclpy.parameter.Parameter(name, value=resumed.sim.parameter(name))  # before run.sim is set
-                             for name, t in TUNABLES.items() if t.owner == "fc_sim_node"])
+        tuned = lifecycle.tuned_values(resumed.sim)
+        self.set_parameters([Parameter(n, value=v) for n, v in tuned.items()])  # the node's: run.sim is not set yet
         self._resumed = True
         self.info(f"resumed from {path} at t={resumed.sim.now:g} s")
 
@@ -210,23 +204,15 @@ class SimNode(Node):
 
     def synced(self, t_sync: float) -> None:
         self._summary_readers = max(self._summary_readers, self._summary_pub.get_subscription_count())
-        if self._resumed:
-            self._take_tuned_values(t_sync)
-            self._resumed = False
-
-    def _take_tuned_values(self, t_sync: float) -> None:
-        """After a resume: the values the tuner applied on this node for sync
-        point ``t_sync``, as ``/esc/state`` says (it may have set them on the
-        process this one replaces, after the checkpoint)."""
-        msg = self._last_esc
-        if msg is None or abs(to_s(msg.header.stamp) - t_sync) > 1e-6:
-            return
-        mine = [p for p in msg.parameters if p.node.lstrip("/") == self.get_name() and p.set_ok]
-        changed = [rclpy.parameter.Parameter(p.name, value=p.applied_raw) for p in mine
-                   if self.has_parameter(p.name) and self.get_parameter(p.name).value != p.applied_raw]
-        if changed:
-            self.set_parameters(changed)
-            self.info(f"took {', '.join(f'{c.name}={c.value:g}' for c in changed)} from /esc/state for t={t_sync:g} s")
+        if self._resumed and (msg := self._last_esc) is not None:  # what the tuner applied here for t_sync
+            applied = lifecycle.applied_on(self.get_name(), to_s(msg.header.stamp), msg.parameters, t_sync)
+            changed = [Parameter(n, value=v) for n, v in applied.items()
+                       if self.has_parameter(n) and self.get_parameter(n).value != v]
+            if changed:
+                self.set_parameters(changed)
+                self.info(f"took {', '.join(f'{c.name}={c.value:g}' for c in changed)} from /esc/state "
+                          f"for t={t_sync:g} s")
+        self._resumed = False
 
     def report_sync(self, message: str, error: bool) -> None:
         if not error:  # an error is logged as the run stops
@@ -234,10 +220,8 @@ class SimNode(Node):
         self._diagnose("sync", DiagnosticStatus.ERROR if error else DiagnosticStatus.WARN, message)
 
     def tuner(self) -> str:
-        """``<nodes> (/esc/state)``: the nodes that publish it, as the graph lists them."""
         infos = self.get_publishers_info_by_topic("/esc/state")
-        names = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos})
-        return ", ".join(names) + " (/esc/state)" if names else "/esc/state (no node publishes it now)"
+        return tuner_name(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
 
     def publish_summary(self, sim: Simulation, incomplete: str | None, run_wall_s: float) -> None:
         summary = lifecycle.summary(sim, self._filter.run_id, self._planner.timeouts, run_wall_s, incomplete,

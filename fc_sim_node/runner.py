@@ -155,9 +155,16 @@ class Runner:
         if self.stop_signal:
             raise Stopped(self.stop_signal)
 
-    def reanchor(self) -> None:
-        """``real_time_factor`` changed: pace at the new rate from the next tick."""
-        self._pacer.reanchor()
+    def parameters_set(self, changed: Mapping[str, Any]) -> None:
+        """Parameters the node took at run time (``params()`` gives them already):
+        a tunable the simulator owns applies to the simulation at once (before
+        it exists, only a resume sets them, to its own values); with a new
+        ``real_time_factor`` the run is paced at that rate from the next tick."""
+        for name, value in changed.items():
+            if name in lifecycle.TUNED_HERE and self.sim is not None:
+                self.sim.set_parameter(name, value)
+            elif name == "real_time_factor":
+                self._pacer.reanchor()
 
     def incomplete(self) -> str | None:
         """Why the run has not reached ``duration_s``; None when it has, or runs until stopped."""

@@ -5,7 +5,7 @@ The node feeds it the facts it sees and ``time.monotonic()``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 CLOCK_HOLD_S = 0.5
@@ -21,6 +21,14 @@ class Facts:
     esc_stamp_s: float
     subscribers: int
     hold: bool
+
+
+def tuner_name(nodes: Iterable[str]) -> str:
+    """The tuner as a hold's messages name it: ``<nodes> (/esc/state)``, the
+    nodes that publish ``/esc/state`` (their full names, sorted, once each),
+    or that none does."""
+    names = sorted(set(nodes))
+    return ", ".join(names) + " (/esc/state)" if names else "/esc/state (no node publishes it now)"
 
 
 class SyncTimeout(Exception):

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import types
 
 import pytest
 from helpers.floors import SMALL
@@ -16,7 +17,7 @@ from fc_sim_node import checkpoint, lifecycle
 from fc_sim_node.floor import build_floor
 from fc_sim_node.pacing import Pacer
 from fc_sim_node.simulation import SimConfig, Simulation
-from fc_sim_node.sync import CLOCK_HOLD_S, Facts, SyncHold, SyncTimeout
+from fc_sim_node.sync import CLOCK_HOLD_S, Facts, SyncHold, SyncTimeout, tuner_name
 
 TUNER = "/esc_tuner_node (/esc/state)"
 
@@ -81,6 +82,11 @@ def test_a_warn_period_changed_during_the_hold_applies_from_the_next_warning():
     assert hold.look(140.0, missing, 30.0, lambda: TUNER).endswith("after 40 s")
 
 
+def test_the_tuner_is_named_by_the_nodes_that_publish_its_state():
+    assert tuner_name(["/b/tuner", "/esc_tuner_node", "/b/tuner"]) == "/b/tuner, /esc_tuner_node (/esc/state)"
+    assert tuner_name([]) == "/esc/state (no node publishes it now)"
+
+
 def test_pacing_is_anchored_at_the_first_instant_and_again_after_a_rate_change():
     pacer = Pacer()
     assert pacer.due(10.0, 0.0, 5.0, 0.0) is None, "a fast run is not paced"
@@ -114,6 +120,16 @@ def test_incomplete_says_where_and_by_what_a_run_stopped():
     assert lifecycle.incomplete(120.0, 3600.0, False, "").startswith("stopped at t=120 s")
     assert lifecycle.incomplete(3600.0, 3600.0, True, "SIGINT") is None
     assert lifecycle.incomplete(120.0, 0.0, False, "SIGINT") is None, "a run until stopped is never incomplete"
+
+
+def test_a_resumed_node_takes_what_the_tuner_applied_on_it_at_that_sync_point():
+    def param(node, name, value, ok=True):
+        return types.SimpleNamespace(node=node, name=name, applied_raw=value, set_ok=ok)
+
+    state = [param("/fc_sim_node", "rho", 3.5), param("/planner_node", "gamma", 4.0),
+             param("fc_sim_node", "x", 1.0), param("/fc_sim_node", "y", 2.0, ok=False)]
+    assert lifecycle.applied_on("fc_sim_node", 300.0 - 1e-7, state, 300.0) == {"rho": 3.5, "x": 1.0}
+    assert lifecycle.applied_on("fc_sim_node", 0.0, state, 300.0) == {}, "a state of another sync point"
 
 
 PLANNER = functools.partial(greedy_plan, weights=CostWeights(gamma=2.0))

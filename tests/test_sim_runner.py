@@ -252,8 +252,17 @@ def test_live_mode_waits_for_each_instant_and_reanchors_at_a_new_rate():
         clock.now += waits[-1] or 0.0
     assert clock.now - start == pytest.approx(1.0) and max(waits) == PACE_POLL_S, "60 sim s at 60x: 1 wall s"
     p["real_time_factor"] = 6.0
-    run.reanchor()
+    run.parameters_set({"real_time_factor": 6.0})
     t0 = clock.now
     while len(_kinds(port, "window")) < 2:
         clock.now += run.step() or 0.0
     assert clock.now - t0 == pytest.approx(10.0)
+
+
+def test_a_tunable_set_at_run_time_reaches_the_simulation_once_it_exists():
+    run, _, _, _ = _runner()
+    run.parameters_set({"rho": 3.0})
+    assert run.sim is None, "before the simulation exists nothing is set (a resume sets its own values)"
+    run.step()
+    run.parameters_set({"rho": 3.0, "hold": True})
+    assert run.sim.rho == 3.0
