@@ -34,7 +34,7 @@ the summary of what it ran (``incomplete`` in it says where it stopped),
 keeps its checkpoint file (the last sync point: a restart resumes there)
 and exits 0, as a ROS node does; a second signal stops it at once.
 
-The run is event-driven: :func:`_spin` alternates the executor and the
+The run is event-driven: :func:`fc_sim_node.spin.spin` alternates the executor and the
 run's :meth:`~fc_sim_node.runner.Runner.step`, which moves it on through its
 states without waiting; this node is its :class:`~fc_sim_node.runner.Port`.
 Only a plan waits: the simulation asks the planner synchronously in the
@@ -54,12 +54,10 @@ import json
 import math
 import os
 import sys
-import time
 from collections import deque
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
@@ -67,20 +65,19 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
-from fc_bag.fsio import WriteError
 from fc_digout.client import PlannerClient
-from fc_digout.plan import PlannerUnavailable
-from fc_ros.launch import StartupError, run_node
+from fc_ros.launch import run_node
 from fc_ros.params import declare, values
 from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
 from fc_ros.run_id import RunFilter
 from fc_ros.time import to_msg, to_s
 from fc_sim_node import lifecycle
-from fc_sim_node.floor import FloorError, load_floor
+from fc_sim_node.floor import load_floor
 from fc_sim_node.messages import diagnostic_msg, floor_msg, station_status_msg, throughput_msg
 from fc_sim_node.params import PARAMS, aged_floor_settings, run_settings, scenario_events
-from fc_sim_node.runner import RunError, Runner, State
+from fc_sim_node.runner import Runner
 from fc_sim_node.simulation import SimConfig, Simulation
+from fc_sim_node.spin import spin
 from fc_sim_node.sync import Facts, tuner_name
 from msgs_schema.msg import EscState, StationStatus, Throughput
 
@@ -95,10 +92,7 @@ class SimNode(Node):
         super().__init__("fc_sim_node", **kwargs)
         declare(self, PARAMS)
         self._p = p = values(self, PARAMS)
-        try:
-            floor = load_floor(p["map"])
-        except FloorError as err:
-            raise StartupError(str(err)) from err
+        floor = load_floor(p["map"])  # a FloorError is a ValueError: run_node refuses to start (exit 2)
         config = SimConfig.from_params(p, scenario_events(p))
         self._filter = RunFilter(p["run_id"], self._warn_foreign)
         self._last_esc: EscState | None = None
@@ -247,35 +241,9 @@ class SimNode(Node):
         return self.context.ok()
 
 
-def _spin(node: SimNode) -> None:
-    """Alternate the executor and the run's steps until it is done (nothing is served
-    before the simulation exists: a parameter set must reach it); SystemExit(3) when
-    the run could not reach its end (see the module docstring)."""
-    run, executor = node.run, SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
-    try:
-        while run.state is not State.DONE and node.context.ok():
-            wait = run.step()
-            if wait is not None and run.sim is None:
-                time.sleep(wait)
-            elif wait is not None:
-                executor.spin_once(timeout_sec=wait)
-    except lifecycle.CannotStart as err:
-        raise StartupError(str(err)) from err
-    except (RunError, PlannerUnavailable, WriteError) as err:
-        if node.context.ok() and not run.stop_signal:  # else a signal stopped the run while it waited
-            node.get_logger().error(str(err))
-            raise SystemExit(3) from err
-    except (KeyboardInterrupt, ExternalShutdownException, RuntimeError):
-        if node.context.ok():
-            raise
-    if run.sim is not None and not run.before_sim and (why := run.incomplete()) and node._p["require_full_run"]:
-        print(f"fc_sim_node: error: {why}", file=sys.stderr, flush=True)
-        raise SystemExit(3)
-
-
 def main(args=None) -> int:
-    return run_node("fc_sim_node", SimNode, spin=_spin, args=args, on_stop=lambda node, sig: node.run.stop(sig))
+    return run_node("fc_sim_node", SimNode, spin=lambda node: spin(node, node.run), args=args,
+                    on_stop=lambda node, sig: node.run.stop(sig))
 
 
 if __name__ == "__main__":
