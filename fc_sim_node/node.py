@@ -1,51 +1,18 @@
-"""ROS 2 adapter for the FC simulator.
+"""ROS 2 adapter for the FC simulator: the :class:`~fc_sim_node.runner.Port`
+of its run (:class:`~fc_sim_node.runner.Runner`, driven by :func:`fc_sim_node.spin.spin`).
 
-Owns sim time: publishes ``/clock`` every ``clock_period_s`` of sim time,
-``/throughput`` (msgs_schema/Throughput) at the end of each window,
-``/station_status`` with it, and ``/sim_summary`` (std_msgs/String, JSON) when
-the run ends. Each digout is planned by the ``PlanDigout`` service.
+Publishes ``/clock``, ``/throughput`` (msgs_schema/Throughput, a window each
+``window_s``) with ``/station_status``, ``/floor_markers``, ``/diagnostics``
+(what delays or stops the run) and, when the run ends, ``/sim_summary``
+(std_msgs/String, JSON); takes ``/esc/state`` and its run-time parameters
+(:mod:`fc_sim_node.params`); plans each digout through the ``PlanDigout``
+service. How a run goes: docs/simulator.md "The node"; what bounds each
+wait and how a respawned node resumes: docs/faults.md.
 
-Clock modes:
-
-- ``real_time_factor > 0``: live, sim time paced to wall time;
-- ``real_time_factor = 0``: as fast as possible.
-
-With ``lockstep`` true, sim time stops at every ``sync_period_s`` until an
-``/esc/state`` stamped at that instant arrives: the tuner has applied its
-parameters, so the same seed gives the same run. ``rho`` changes at run time
-and applies to the next request a station issues.
-
-Liveness: a plan request not answered within ``planner_timeout_s`` is logged
-with the name of the node serving the planner, published on ``/diagnostics``
-(diagnostic_msgs/DiagnosticArray, WARN), counted (``planner_timeouts`` in the
-summary) and sent again (a respawned planner never saw the first one); after
-``planner_outage_s`` without an answer the run stops. A tuner silent at a
-sync point is named likewise and the run stops after ``sync_timeout_s``.
-Nothing waits longer than those bounds.
-
-Checkpoints: with ``checkpoint_file`` set, the whole simulation (RNG streams
-included) is saved there at each sync point, after the tuner's state for it
-(:mod:`fc_sim_node.checkpoint`); a simulator started with that file present
-resumes from it, so a respawned simulator continues the run it replaces (in
-lockstep, event for event). A file saved with other run settings is refused.
-
-Stopping: Ctrl-C or SIGTERM ends the run where it is. The node publishes
-the summary of what it ran (``incomplete`` in it says where it stopped),
-keeps its checkpoint file (the last sync point: a restart resumes there)
-and exits 0, as a ROS node does; a second signal stops it at once.
-
-The run is event-driven: :func:`fc_sim_node.spin.spin` alternates the executor and the
-run's :meth:`~fc_sim_node.runner.Runner.step`, which moves it on through its
-states without waiting; this node is its :class:`~fc_sim_node.runner.Port`.
-Only a plan waits: the simulation asks the planner synchronously in the
-middle of an event (:class:`fc_digout.client.PlannerClient`, on a node of
-its own); an asynchronous simulation core is beyond this adapter.
-
-Exit codes: 0 when the run reached ``duration_s`` or was stopped by a
-signal; 2 when the node refused to start; 3 when the run could not finish:
-the planner or the tuner stopped answering, or, with ``require_full_run``
-(fc-run sets it: it asked for the whole run), a signal stopped it before
-``duration_s``.
+Exit codes: 0 when the run reached ``duration_s`` or a signal stopped it; 2
+when the node refused to start; 3 when it could not finish: the planner or
+the tuner stopped answering, or, with ``require_full_run`` (fc-run sets it:
+it asked for the whole run), a signal stopped it before ``duration_s``.
 """
 
 from __future__ import annotations
