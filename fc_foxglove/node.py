@@ -28,12 +28,11 @@ import functools
 import sys
 import threading
 import time
-from typing import Any
 
 import foxglove
 from foxglove.websocket import Capability, Client, ServerListener, StatusLevel
 from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterEvent, ParameterType, ParameterValue
+from rcl_interfaces.msg import ParameterEvent, ParameterValue
 from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
 from rclpy.node import Node
 from rclpy.qos import qos_profile_parameter_events
@@ -43,6 +42,7 @@ from rosgraph_msgs.msg import Clock
 from fc_bag.recorder import request_qos
 from fc_bag.ros_glue import import_type
 from fc_bag.schema import SchemaNotFoundError, message_definition
+from fc_foxglove.convert import to_foxglove, to_ros
 from fc_ros.launch import run_node
 from fc_ros.params import ParamSpec, declare, values
 from fc_ros.time import to_s
@@ -57,45 +57,6 @@ PARAMS = (
               "Nodes whose parameters the Parameters panel shows and sets", read_only=True),
     ParamSpec("set_timeout_s", 5.0, "Wall seconds to wait for a node to answer a set from Foxglove", 0.1, 60.0),
 )
-
-_NATIVE = {ParameterType.PARAMETER_BOOL: "bool_value", ParameterType.PARAMETER_INTEGER: "integer_value",
-           ParameterType.PARAMETER_DOUBLE: "double_value", ParameterType.PARAMETER_STRING: "string_value",
-           ParameterType.PARAMETER_BOOL_ARRAY: "bool_array_value",
-           ParameterType.PARAMETER_INTEGER_ARRAY: "integer_array_value",
-           ParameterType.PARAMETER_DOUBLE_ARRAY: "double_array_value",
-           ParameterType.PARAMETER_STRING_ARRAY: "string_array_value"}
-
-
-def to_foxglove(name: str, value: ParameterValue) -> foxglove.Parameter:
-    """A ROS parameter value as a Foxglove parameter (floats typed as such)."""
-    field = _NATIVE.get(value.type)
-    if field is None:
-        return foxglove.Parameter(name)
-    native: Any = getattr(value, field)
-    if value.type == ParameterType.PARAMETER_DOUBLE:
-        return foxglove.Parameter(name, value=float(native), type=foxglove.ParameterType.Float64)
-    if value.type == ParameterType.PARAMETER_DOUBLE_ARRAY:
-        return foxglove.Parameter(name, value=[float(v) for v in native], type=foxglove.ParameterType.Float64Array)
-    return foxglove.Parameter(name, value=list(native) if field.endswith("_array_value") else native)
-
-
-def to_ros(kind: int, native: object) -> ParameterValue | None:
-    """A value from Foxglove as a ROS value of the parameter's type ``kind``; None when it does not fit."""
-    field = _NATIVE.get(kind)
-    if field is None:
-        return None
-    scalar = kind in (ParameterType.PARAMETER_BOOL, ParameterType.PARAMETER_INTEGER,
-                      ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_STRING)
-    if scalar and isinstance(native, (list, dict)) or not scalar and not isinstance(native, list):
-        return None
-    try:
-        if kind == ParameterType.PARAMETER_DOUBLE and isinstance(native, (int, float)) \
-                and not isinstance(native, bool):
-            native = float(native)
-        return ParameterValue(type=kind, **{field: native})
-    except (TypeError, ValueError, AssertionError):
-        return None
-
 
 class FoxgloveBridge(Node, ServerListener):
     """Serves the graph's topics and the parameters of ``parameter_nodes``."""
