@@ -8,13 +8,9 @@ forwarded as they are, never decoded or re-serialised; their log time is sim
 time (the last ``/clock``), which is also broadcast as the server's time.
 The graph is looked at every ``discovery_period_s`` (wall) for new topics.
 
-Parameters: Foxglove's Parameters panel sees the parameters of the nodes in
-``parameter_nodes`` as ``/<node>.<name>``. A set goes to the node's
-``set_parameters`` service, as ``ros2 param set`` does, and is answered at
-once with the value in force; the node's answer follows as a parameter
-update: the new value, or, refused (or unanswered within
-``set_timeout_s``), the old one again and an error status with the node's
-reason. The SDK's thread never waits on the graph.
+Parameters: Foxglove's Parameters panel sees and sets the parameters of the
+nodes in ``parameter_nodes`` (:mod:`fc_foxglove.parameters`); the SDK's
+thread never waits on the graph.
 
 Safety: the server binds to ``host`` (127.0.0.1 unless told otherwise). The
 SDK refuses malformed client messages and unknown channel ids, and drops a
@@ -26,23 +22,19 @@ from __future__ import annotations
 
 import functools
 import sys
-import threading
-import time
 
 import foxglove
-from foxglove.websocket import Capability, Client, ServerListener, StatusLevel
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterEvent, ParameterValue
+from foxglove.websocket import Capability, Client, ServerListener
+from rcl_interfaces.msg import ParameterEvent
 from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
 from rclpy.node import Node
 from rclpy.qos import qos_profile_parameter_events
-from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
 from fc_bag.recorder import request_qos
 from fc_bag.ros_glue import import_type
 from fc_bag.schema import SchemaNotFoundError, message_definition
-from fc_foxglove.convert import to_foxglove, to_ros
+from fc_foxglove.parameters import Parameters
 from fc_ros.launch import run_node
 from fc_ros.params import ParamSpec, declare, values
 from fc_ros.time import to_s
@@ -58,6 +50,7 @@ PARAMS = (
     ParamSpec("set_timeout_s", 5.0, "Wall seconds to wait for a node to answer a set from Foxglove", 0.1, 60.0),
 )
 
+
 class FoxgloveBridge(Node, ServerListener):
     """Serves the graph's topics and the parameters of ``parameter_nodes``."""
 
@@ -65,26 +58,23 @@ class FoxgloveBridge(Node, ServerListener):
         Node.__init__(self, "fc_foxglove", **kwargs)
         declare(self, PARAMS)
         p = values(self, PARAMS)
-        self._p = p
         self._channels: dict[str, foxglove.Channel | None] = {}
         self._sim_ns = 0
-        self._values: dict[str, tuple[str, str, ParameterValue]] = {}  # "/node.name" -> (node, name, value)
-        self._values_lock = threading.Lock()
         nodes = list(dict.fromkeys(p["parameter_nodes"]))
         self._getters = {n: self.create_client(GetParameters, f"/{n}/get_parameters") for n in nodes}
         self._listers = {n: self.create_client(ListParameters, f"/{n}/list_parameters") for n in nodes}
-        self._setters = {n: self.create_client(SetParameters, f"/{n}/set_parameters") for n in nodes}
         self._listed: set[str] = set()
-        self._sets: dict[str, tuple[Future, float, ParameterValue]] = {}  # key -> (future, sent, old value)
         self.server = foxglove.start_server(
             name="fc_foxglove", host=p["host"], port=p["port"], server_listener=self,
             capabilities=[Capability.Time, Capability.Parameters], supported_encodings=["cdr"])
+        self.parameters = Parameters({n: self.create_client(SetParameters, f"/{n}/set_parameters") for n in nodes},
+                                     self.server, lambda: self.get_parameter("set_timeout_s").value)
         self.get_logger().info(f"Foxglove: ws://{p['host']}:{self.server.port} (protocol foxglove.sdk.v1)")
         self.create_subscription(Clock, "/clock", self._on_clock, 10)
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
                                  qos_profile_parameter_events)
         self.create_timer(p["discovery_period_s"], self._discover)
-        self.create_timer(0.2, self._check_sets)
+        self.create_timer(0.2, self.parameters.check)
 
     def destroy_node(self) -> None:
         self.server.stop()
@@ -132,90 +122,26 @@ class FoxgloveBridge(Node, ServerListener):
         self._getters[node].call_async(req).add_done_callback(functools.partial(self._on_got, node, names))
 
     def _on_got(self, node: str, names: list[str], future) -> None:
-        if future.result() is None:
-            return
-        with self._values_lock:
-            for name, value in zip(names, future.result().values):
-                self._values[f"/{node}.{name}"] = (node, name, value)
+        if future.result() is not None:
+            self.parameters.update(node, zip(names, future.result().values))
 
     def _on_parameter_event(self, event: ParameterEvent) -> None:
         node = event.node.lstrip("/")
-        changed = []
-        with self._values_lock:
-            for param in [*event.new_parameters, *event.changed_parameters]:
-                key = f"/{node}.{param.name}"
-                if key in self._values or node in self._setters:
-                    self._values[key] = (node, param.name, param.value)
-                    changed.append(to_foxglove(key, param.value))
-        if changed:
-            self.server.publish_parameter_values(changed)
+        if node in self._getters:
+            changed = [*event.new_parameters, *event.changed_parameters]
+            self.parameters.update(node, [(param.name, param.value) for param in changed], publish=True)
 
     def on_get_parameters(self, client: Client, param_names: list[str],
                           request_id: str | None = None) -> list[foxglove.Parameter]:
-        with self._values_lock:
-            keys = param_names or sorted(self._values)
-            return [to_foxglove(k, self._values[k][2]) for k in keys if k in self._values]
+        return self.parameters.get(param_names)
 
     def on_set_parameters(self, client: Client, parameters: list[foxglove.Parameter],
                           request_id: str | None = None) -> list[foxglove.Parameter]:
-        """Send each set to its node's service and answer at once with the values
-        in force (the SDK's thread never waits). The node's answer follows as a
-        parameter update: the new value, or, refused or unanswered within
-        ``set_timeout_s``, the old one again and an error status with the
-        node's reason."""
+        """Send each set to its node and answer at once with the values in force
+        (:class:`~fc_foxglove.parameters.Parameters`)."""
         for param in parameters:
-            if reason := self._send_set(param):
-                self.server.publish_status(f"{param.name}: {reason}", StatusLevel.Error, id=request_id)
-        return self.on_get_parameters(client, [p.name for p in parameters], request_id)
-
-    def _send_set(self, param: foxglove.Parameter) -> str:
-        """Send ``param`` to its node; why it cannot be sent, or ''."""
-        with self._values_lock:
-            known = self._values.get(param.name)
-        if known is None:
-            return "no such parameter"
-        node, name, old = known
-        value = to_ros(old.type, param.get_value())
-        if value is None:
-            return f"value {param.get_value()!r} does not fit the parameter's type"
-        future = self._setters[node].call_async(SetParameters.Request(parameters=[ParameterMsg(name=name,
-                                                                                              value=value)]))
-        with self._values_lock:
-            self._sets[param.name] = (future, time.monotonic(), old)
-        future.add_done_callback(functools.partial(self._on_set_done, param.name, value))
-        return ""
-
-    def _on_set_done(self, key: str, value: ParameterValue, future: Future) -> None:
-        with self._values_lock:
-            pending = self._sets.get(key)
-            if pending is None or pending[0] is not future:
-                return  # given up already, or a later set of the same parameter is in flight
-            del self._sets[key]
-            node, name, old = self._values[key]
-        (result,) = future.result().results
-        if result.successful:
-            with self._values_lock:
-                self._values[key] = (node, name, value)
-            self.server.publish_parameter_values([to_foxglove(key, value)])
-        else:
-            self._refused(key, old, result.reason or "refused")
-
-    def _check_sets(self) -> None:
-        """Give up sets unanswered for ``set_timeout_s`` (read now: it may change at run time)."""
-        limit = self.get_parameter("set_timeout_s").value
-        now = time.monotonic()
-        with self._values_lock:
-            late = [(k, f, old) for k, (f, sent, old) in self._sets.items() if now - sent > limit]
-            for key, _, _ in late:
-                del self._sets[key]
-        for key, future, old in late:
-            node = self._values[key][0]
-            self._setters[node].remove_pending_request(future)
-            self._refused(key, old, f"/{node}/set_parameters did not answer within {limit:g} s")
-
-    def _refused(self, key: str, old: ParameterValue, reason: str) -> None:
-        self.server.publish_status(f"{key}: {reason}", StatusLevel.Error)
-        self.server.publish_parameter_values([to_foxglove(key, old)])
+            self.parameters.set(param, request_id)
+        return self.parameters.get([p.name for p in parameters])
 
 
 def main(args: list[str] | None = None) -> int:
