@@ -168,7 +168,7 @@ def test_a_standalone_simulator_stopped_by_ctrl_c_publishes_what_it_ran(planner,
             executor.spin_once(timeout_sec=0.05)
         # `ros2 node list` leaves out hidden nodes (a leading underscore): the simulator is one node.
         names = node.get_node_names
-        while not {"fc_sim_node", CLIENT_NODE} <= set(names()):  # discovery may lag a little
+        while not {"fc_sim_node", CLIENT_NODE, "planner_node"} <= set(names()):  # discovery may lag a little
             assert time.monotonic() < deadline, f"the simulator's nodes not discovered: {names()}"
             executor.spin_once(timeout_sec=0.05)
         assert {n for n in names() if not n.startswith("_")} == {"fc_sim_node", "planner_node", "sim_watcher"}
