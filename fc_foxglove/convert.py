@@ -41,6 +41,6 @@ def to_ros(kind: int, native: object) -> ParameterValue | None:
         if kind == ParameterType.PARAMETER_DOUBLE and isinstance(native, (int, float)) \
                 and not isinstance(native, bool):
             native = float(native)
-        return ParameterValue(type=kind, **{field: native})
+        return ParameterValue(type=kind, check_fields=True, **{field: native})  # field checks: off by default
     except (TypeError, ValueError, AssertionError):
         return None

@@ -78,6 +78,9 @@ def test_values_convert_both_ways_and_a_value_of_another_type_does_not_fit():
     assert to_ros(DOUBLE, 5) == _double(5.0), "an integer for a float parameter"
     assert to_ros(ParameterType.PARAMETER_INTEGER_ARRAY, [1, 2]).integer_array_value.tolist() == [1, 2]
     assert to_ros(DOUBLE, [5.0]) is None and to_ros(ParameterType.PARAMETER_DOUBLE_ARRAY, 5.0) is None
+    # refused, not sent: unchecked, a string or a bool went out as a denormal double (a string for "high" as 2e-323)
+    assert to_ros(DOUBLE, "high") is None and to_ros(DOUBLE, True) is None
+    assert to_ros(ParameterType.PARAMETER_INTEGER, "x") is None and to_ros(ParameterType.PARAMETER_STRING, 5) is None
     assert to_ros(ParameterType.PARAMETER_NOT_SET, 1) is None
 
 
@@ -113,9 +116,11 @@ def test_what_cannot_be_sent_is_refused_at_once_with_the_requests_id(panel):
     params, setter, server, _ = panel
     params.set(foxglove.Parameter("/planner_node.nothing", value=1.0), "a")
     params.set(foxglove.Parameter("/planner_node.gamma", value=[1.0]), "b")
+    params.set(foxglove.Parameter("/planner_node.gamma", value="high"), "c")
     assert setter.sent == []
     assert server.log == [("status", "/planner_node.nothing: no such parameter", "a"),
-                          ("status", "/planner_node.gamma: value [1.0] does not fit the parameter's type", "b")]
+                          ("status", "/planner_node.gamma: value [1.0] does not fit the parameter's type", "b"),
+                          ("status", "/planner_node.gamma: value 'high' does not fit the parameter's type", "c")]
 
 
 def test_only_the_latest_set_of_a_parameter_is_answered(panel):
