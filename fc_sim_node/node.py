@@ -1,51 +1,18 @@
-"""ROS 2 adapter for the FC simulator.
+"""ROS 2 adapter for the FC simulator: the :class:`~fc_sim_node.runner.Port`
+of its run (:class:`~fc_sim_node.runner.Runner`, driven by :func:`fc_sim_node.spin.spin`).
 
-Owns sim time: publishes ``/clock`` every ``clock_period_s`` of sim time,
-``/throughput`` (msgs_schema/Throughput) at the end of each window,
-``/station_status`` with it, and ``/sim_summary`` (std_msgs/String, JSON) when
-the run ends. Each digout is planned by the ``PlanDigout`` service.
+Publishes ``/clock``, ``/throughput`` (msgs_schema/Throughput, a window each
+``window_s``) with ``/station_status``, ``/floor_markers``, ``/diagnostics``
+(what delays or stops the run) and, when the run ends, ``/sim_summary``
+(std_msgs/String, JSON); takes ``/esc/state`` and its run-time parameters
+(:mod:`fc_sim_node.params`); plans each digout through the ``PlanDigout``
+service. How a run goes: docs/simulator.md "The node"; what bounds each
+wait and how a respawned node resumes: docs/faults.md.
 
-Clock modes:
-
-- ``real_time_factor > 0``: live, sim time paced to wall time;
-- ``real_time_factor = 0``: as fast as possible.
-
-With ``lockstep`` true, sim time stops at every ``sync_period_s`` until an
-``/esc/state`` stamped at that instant arrives: the tuner has applied its
-parameters, so the same seed gives the same run. ``rho`` changes at run time
-and applies to the next request a station issues.
-
-Liveness: a plan request not answered within ``planner_timeout_s`` is logged
-with the name of the node serving the planner, published on ``/diagnostics``
-(diagnostic_msgs/DiagnosticArray, WARN), counted (``planner_timeouts`` in the
-summary) and sent again (a respawned planner never saw the first one); after
-``planner_outage_s`` without an answer the run stops. A tuner silent at a
-sync point is named likewise and the run stops after ``sync_timeout_s``.
-Nothing waits longer than those bounds.
-
-Checkpoints: with ``checkpoint_file`` set, the whole simulation (RNG streams
-included) is saved there at each sync point, after the tuner's state for it
-(:mod:`fc_sim_node.checkpoint`); a simulator started with that file present
-resumes from it, so a respawned simulator continues the run it replaces (in
-lockstep, event for event). A file saved with other run settings is refused.
-
-Stopping: Ctrl-C or SIGTERM ends the run where it is. The node publishes
-the summary of what it ran (``incomplete`` in it says where it stopped),
-keeps its checkpoint file (the last sync point: a restart resumes there)
-and exits 0, as a ROS node does; a second signal stops it at once.
-
-The run is event-driven: :func:`_spin` alternates the executor and the
-run's :meth:`~fc_sim_node.runner.Runner.step`, which moves it on through its
-states without waiting; this node is its :class:`~fc_sim_node.runner.Port`.
-Only a plan waits: the simulation asks the planner synchronously in the
-middle of an event (:class:`fc_digout.client.PlannerClient`, on a node of
-its own); an asynchronous simulation core is beyond this adapter.
-
-Exit codes: 0 when the run reached ``duration_s`` or was stopped by a
-signal; 2 when the node refused to start; 3 when the run could not finish:
-the planner or the tuner stopped answering, or, with ``require_full_run``
-(fc-run sets it: it asked for the whole run), a signal stopped it before
-``duration_s``.
+Exit codes: 0 when the run reached ``duration_s`` or a signal stopped it; 2
+when the node refused to start; 3 when it could not finish: the planner or
+the tuner stopped answering, or, with ``require_full_run`` (fc-run sets it:
+it asked for the whole run), a signal stopped it before ``duration_s``.
 """
 
 from __future__ import annotations
@@ -54,35 +21,31 @@ import json
 import math
 import os
 import sys
-import time
 from collections import deque
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
-from fc_bag.fsio import WriteError
 from fc_digout.client import PlannerClient
-from fc_digout.plan import PlannerUnavailable
-from fc_ros.launch import StartupError, run_node
+from fc_ros.launch import run_node
 from fc_ros.params import declare, values
 from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
 from fc_ros.run_id import RunFilter
 from fc_ros.time import to_msg, to_s
 from fc_sim_node import lifecycle
-from fc_sim_node.floor import FloorError, load_floor
+from fc_sim_node.floor import load_floor
 from fc_sim_node.messages import diagnostic_msg, floor_msg, station_status_msg, throughput_msg
 from fc_sim_node.params import PARAMS, aged_floor_settings, run_settings, scenario_events
-from fc_sim_node.runner import RunError, Runner, State
+from fc_sim_node.runner import Runner
 from fc_sim_node.simulation import SimConfig, Simulation
-from fc_sim_node.sync import Facts
-from fc_tunables import TUNABLES
+from fc_sim_node.spin import spin
+from fc_sim_node.sync import Facts, tuner_name
 from msgs_schema.msg import EscState, StationStatus, Throughput
 
 END_ACK_S = 1.0
@@ -96,10 +59,7 @@ class SimNode(Node):
         super().__init__("fc_sim_node", **kwargs)
         declare(self, PARAMS)
         self._p = p = values(self, PARAMS)
-        try:
-            floor = load_floor(p["map"])
-        except FloorError as err:
-            raise StartupError(str(err)) from err
+        floor = load_floor(p["map"])  # a FloorError is a ValueError: run_node refuses to start (exit 2)
         config = SimConfig.from_params(p, scenario_events(p))
         self._filter = RunFilter(p["run_id"], self._warn_foreign)
         self._last_esc: EscState | None = None
@@ -129,13 +89,8 @@ class SimNode(Node):
 
     # --- parameters and inputs -------------------------------------------------
     def _on_params_set(self, params) -> None:
-        for param in params:
-            if param.name in TUNABLES and TUNABLES[param.name].owner == "fc_sim_node":
-                if self.run.sim is not None:  # else a resume setting the simulation's own values (nothing is served)
-                    self.run.sim.set_parameter(param.name, param.value)
-            elif param.name == "real_time_factor":
-                self.run.reanchor()
         self._p = values(self, PARAMS)
+        self.run.parameters_set({param.name: param.value for param in params})
         self._planner.timeout_s, self._planner.outage_s = self._p["planner_timeout_s"], self._p["planner_outage_s"]
 
     def _warn_foreign(self, other: str) -> None:
@@ -182,8 +137,8 @@ class SimNode(Node):
         self._planner.timeouts = resumed.planner_timeouts
         for msg in sent:
             self._publish_window(msg)
-        self.set_parameters([rclpy.parameter.Parameter(name, value=resumed.sim.parameter(name))  # before run.sim is set
-                             for name, t in TUNABLES.items() if t.owner == "fc_sim_node"])
+        tuned = lifecycle.tuned_values(resumed.sim)
+        self.set_parameters([Parameter(n, value=v) for n, v in tuned.items()])  # the node's: run.sim is not set yet
         self._resumed = True
         self.info(f"resumed from {path} at t={resumed.sim.now:g} s")
 
@@ -210,23 +165,15 @@ class SimNode(Node):
 
     def synced(self, t_sync: float) -> None:
         self._summary_readers = max(self._summary_readers, self._summary_pub.get_subscription_count())
-        if self._resumed:
-            self._take_tuned_values(t_sync)
-            self._resumed = False
-
-    def _take_tuned_values(self, t_sync: float) -> None:
-        """After a resume: the values the tuner applied on this node for sync
-        point ``t_sync``, as ``/esc/state`` says (it may have set them on the
-        process this one replaces, after the checkpoint)."""
-        msg = self._last_esc
-        if msg is None or abs(to_s(msg.header.stamp) - t_sync) > 1e-6:
-            return
-        mine = [p for p in msg.parameters if p.node.lstrip("/") == self.get_name() and p.set_ok]
-        changed = [rclpy.parameter.Parameter(p.name, value=p.applied_raw) for p in mine
-                   if self.has_parameter(p.name) and self.get_parameter(p.name).value != p.applied_raw]
-        if changed:
-            self.set_parameters(changed)
-            self.info(f"took {', '.join(f'{c.name}={c.value:g}' for c in changed)} from /esc/state for t={t_sync:g} s")
+        if self._resumed and (msg := self._last_esc) is not None:  # what the tuner applied here for t_sync
+            applied = lifecycle.applied_on(self.get_name(), to_s(msg.header.stamp), msg.parameters, t_sync)
+            changed = [Parameter(n, value=v) for n, v in applied.items()
+                       if self.has_parameter(n) and self.get_parameter(n).value != v]
+            if changed:
+                self.set_parameters(changed)
+                self.info(f"took {', '.join(f'{c.name}={c.value:g}' for c in changed)} from /esc/state "
+                          f"for t={t_sync:g} s")
+        self._resumed = False
 
     def report_sync(self, message: str, error: bool) -> None:
         if not error:  # an error is logged as the run stops
@@ -234,10 +181,8 @@ class SimNode(Node):
         self._diagnose("sync", DiagnosticStatus.ERROR if error else DiagnosticStatus.WARN, message)
 
     def tuner(self) -> str:
-        """``<nodes> (/esc/state)``: the nodes that publish it, as the graph lists them."""
         infos = self.get_publishers_info_by_topic("/esc/state")
-        names = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos})
-        return ", ".join(names) + " (/esc/state)" if names else "/esc/state (no node publishes it now)"
+        return tuner_name(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
 
     def publish_summary(self, sim: Simulation, incomplete: str | None, run_wall_s: float) -> None:
         summary = lifecycle.summary(sim, self._filter.run_id, self._planner.timeouts, run_wall_s, incomplete,
@@ -263,35 +208,9 @@ class SimNode(Node):
         return self.context.ok()
 
 
-def _spin(node: SimNode) -> None:
-    """Alternate the executor and the run's steps until it is done (nothing is served
-    before the simulation exists: a parameter set must reach it); SystemExit(3) when
-    the run could not reach its end (see the module docstring)."""
-    run, executor = node.run, SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
-    try:
-        while run.state is not State.DONE and node.context.ok():
-            wait = run.step()
-            if wait is not None and run.sim is None:
-                time.sleep(wait)
-            elif wait is not None:
-                executor.spin_once(timeout_sec=wait)
-    except lifecycle.CannotStart as err:
-        raise StartupError(str(err)) from err
-    except (RunError, PlannerUnavailable, WriteError) as err:
-        if node.context.ok() and not run.stop_signal:  # else a signal stopped the run while it waited
-            node.get_logger().error(str(err))
-            raise SystemExit(3) from err
-    except (KeyboardInterrupt, ExternalShutdownException, RuntimeError):
-        if node.context.ok():
-            raise
-    if run.sim is not None and not run.before_sim and (why := run.incomplete()) and node._p["require_full_run"]:
-        print(f"fc_sim_node: error: {why}", file=sys.stderr, flush=True)
-        raise SystemExit(3)
-
-
 def main(args=None) -> int:
-    return run_node("fc_sim_node", SimNode, spin=_spin, args=args, on_stop=lambda node, sig: node.run.stop(sig))
+    return run_node("fc_sim_node", SimNode, spin=lambda node: spin(node, node.run), args=args,
+                    on_stop=lambda node, sig: node.run.stop(sig))
 
 
 if __name__ == "__main__":
