@@ -6,7 +6,6 @@ node passes ROS's part (messages as bytes, its conditions as callables).
 
 from __future__ import annotations
 
-import base64
 import dataclasses
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
@@ -33,35 +32,35 @@ class CannotStart(Exception):
 class Resumed:
     """A run resumed from its checkpoint: the simulation, the run schedule's
     state (:meth:`fc_sim_node.schedule.RunSchedule.to_dict`), the planner
-    timeouts counted so far and the windows it had published last, serialized."""
+    timeouts counted so far and the windows it had published last, as
+    :meth:`fc_ros.history.History.encoded` gives them."""
 
     sim: Simulation
     loop: dict[str, float | None]
     planner_timeouts: int
-    sent: list[bytes]
+    sent: list[str]
 
 
 def save(path: Path | str, sim: Simulation, run: dict[str, Any], loop: Mapping[str, float | None],
-         planner_timeouts: int, sent: Iterable[bytes]) -> None:
+         planner_timeouts: int, sent: Iterable[str]) -> None:
     """The checkpoint :func:`resume` reads; fc_bag.fsio.WriteError when it cannot be written."""
     state = {"loop": dict(loop), "planner_timeouts": planner_timeouts,
-             "sent": [base64.b64encode(m).decode("ascii") for m in sent]}
+             "sent": list(sent)}
     checkpoint.save(path, sim, run, state)
 
 
 def resume(path: Path | str, floor: Floor, plan: Planner, run: dict[str, Any]) -> Resumed:
     """The run :func:`save` left in ``path``, saved with the settings ``run``;
     CannotStart (``cannot resume from <path>: ...``) for a file that does not
-    read, of another run or with a saved window that does not decode."""
+    read, of another run or whose saved windows are not a list of strings."""
     try:
         sim, state = checkpoint.load(path, floor, plan, run)
         loop, timeouts = dict(state["loop"]), int(state["planner_timeouts"])
     except (OSError, checkpoint.CheckpointError, KeyError, TypeError, ValueError) as err:
         raise CannotStart(f"cannot resume from {path}: {err}") from err
-    try:
-        sent = [base64.b64decode(m) for m in state.get("sent", [])]
-    except (TypeError, ValueError) as err:
-        raise CannotStart(f"cannot resume from {path}: a saved window does not decode ({err})") from err
+    sent = state.get("sent", [])
+    if not isinstance(sent, list) or not all(isinstance(m, str) for m in sent):
+        raise CannotStart(f"cannot resume from {path}: its saved windows are not a list of strings")
     return Resumed(sim, loop, timeouts, sent)
 
 

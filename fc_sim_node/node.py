@@ -21,18 +21,17 @@ import json
 import math
 import os
 import sys
-from collections import deque
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from fc_digout.client import PlannerClient
+from fc_ros.history import History
 from fc_ros.launch import run_node
 from fc_ros.params import declare, values
 from fc_ros.qos import LATCHED_QOS, THROUGHPUT_QOS
@@ -72,7 +71,7 @@ class SimNode(Node):
             now_s=self._sim_now, check_stop=lambda: self.run.check_stop())
         self._clock_pub = self.create_publisher(Clock, "/clock", 10)
         self._throughput_pub = self.create_publisher(Throughput, "/throughput", THROUGHPUT_QOS)
-        self._sent: deque[Throughput] = deque(maxlen=THROUGHPUT_QOS.depth)  # its history, for the checkpoint
+        self._sent = History(Throughput, THROUGHPUT_QOS.depth)  # its history, for the checkpoint
         self._status_pub = self.create_publisher(StationStatus, "/station_status", 10)
         self._summary_pub = self.create_publisher(String, "/sim_summary", LATCHED_QOS)
         self._floor_pub = self.create_publisher(MarkerArray, "/floor_markers", 1)
@@ -131,9 +130,9 @@ class SimNode(Node):
         it), and the parameters as the tuner last set them on the simulation."""
         path = self._p["checkpoint_file"]
         try:
-            sent = [deserialize_message(m, Throughput) for m in resumed.sent]
-        except Exception as err:  # noqa: BLE001 - rclpy raises its own error for bytes that do not decode
-            raise lifecycle.CannotStart(f"cannot resume from {path}: a saved window does not decode ({err})") from err
+            sent = History.load(Throughput, resumed.sent, THROUGHPUT_QOS.depth)
+        except ValueError as err:
+            raise lifecycle.CannotStart(f"cannot resume from {path}: {err}") from err
         self._planner.timeouts = resumed.planner_timeouts
         for msg in sent:
             self._publish_window(msg)
@@ -161,7 +160,7 @@ class SimNode(Node):
 
     def save_checkpoint(self, sim: Simulation, loop: dict) -> None:
         lifecycle.save(self._p["checkpoint_file"], sim, run_settings(self._p), loop, self._planner.timeouts,
-                       [serialize_message(m) for m in self._sent])
+                       self._sent.encoded())
 
     def synced(self, t_sync: float) -> None:
         self._summary_readers = max(self._summary_readers, self._summary_pub.get_subscription_count())

@@ -171,13 +171,13 @@ def test_a_checkpoint_resumes_with_the_nodes_state_and_refuses_a_damaged_window(
     path, run = tmp_path / "run.ckpt", {"duration_s": 600.0}
     sim = _sim(small)
     sim.run_until(60.0)
-    lifecycle.save(path, sim, run, {"next_clock": 61.0, "next_sync": 300.0, "next_view": None}, 4, [b"\x00\x01"])
+    lifecycle.save(path, sim, run, {"next_clock": 61.0, "next_sync": 300.0, "next_view": None}, 4, ["AAE="])
     resumed = lifecycle.resume(path, small, PLANNER, run)
     assert (resumed.loop, resumed.planner_timeouts, resumed.sent) == (
-        {"next_clock": 61.0, "next_sync": 300.0, "next_view": None}, 4, [b"\x00\x01"])
+        {"next_clock": 61.0, "next_sync": 300.0, "next_view": None}, 4, ["AAE="])
     assert resumed.sim.now == sim.now
     with pytest.raises(lifecycle.CannotStart, match=rf"^cannot resume from {path}: .*duration_s"):
         lifecycle.resume(path, small, PLANNER, {"duration_s": 1200.0})
-    checkpoint.save(path, sim, run, {"loop": {}, "planner_timeouts": 0, "sent": ["not base64!"]})
-    with pytest.raises(lifecycle.CannotStart, match="a saved window does not decode"):
+    checkpoint.save(path, sim, run, {"loop": {}, "planner_timeouts": 0, "sent": [1, 2]})
+    with pytest.raises(lifecycle.CannotStart, match="saved windows are not a list of strings"):
         lifecycle.resume(path, small, PLANNER, run)
