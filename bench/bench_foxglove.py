@@ -2,14 +2,17 @@
 without the bridge and with it and a client subscribed to every channel,
 in turn, in one process of this script. One JSON line per case.
 
-    python bench/bench_foxglove.py [--cases MAP2:1600:0.5] [--pairs 2] [--rtf-case MAP1:300:0.25:60]
+    python bench/bench_foxglove.py [--cases MAP2:1600:2] [--pairs 5] [--rtf-case MAP1:300:0.25:60]
 
 ``with_over_without`` is the ratio of the simulator's own run time
 (``run_wall_s``: from the start of sim time to its end) with the client to
 without, the median over ``--pairs`` pairs; the issue's target is at most
-1.05. The rtf case runs paced (``--rtf``) with the client subscribed and
-reports ``pace`` (sim seconds per wall second over the real-time factor:
-1.0 keeps pace). The client counts the messages and bytes it received.
+1.05. ``cpu_with_over_without`` is the same ratio of the CPU time (user +
+system) of fc-run and every node, the bridge included (the client, in this
+process, is not): a figure that a noisy machine moves less. The rtf case
+runs paced (``--rtf``) with the client subscribed and reports ``pace``
+(sim seconds per wall second over the real-time factor: 1.0 keeps pace).
+The client counts the messages and bytes it received.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import resource
 import socket
 import statistics
 import subprocess
@@ -93,19 +97,22 @@ def _run(map_name: str, robots: int, hours: float, foxglove: bool, rtf: float = 
             cmd += ["--foxglove", str(port)]
             client = Client(port)
             client.start()
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         proc = subprocess.run(cmd, capture_output=True, text=True)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
         if client is not None:
             client.done.set()
             client.join(5.0)
         if proc.returncode:
             raise SystemExit(proc.stderr)
         summary = json.loads((out / "summary.json").read_text())
-    return {"run_wall_s": summary["sim"]["run_wall_s"], "windows": summary["windows"],
+    cpu_s = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+    return {"run_wall_s": summary["sim"]["run_wall_s"], "windows": summary["windows"], "cpu_s": cpu_s,
             "client_messages": client.messages if client else 0, "client_bytes": client.bytes if client else 0}
 
 
 def case(map_name: str, robots: int, hours: float, pairs: int) -> dict:
-    without, with_, clients = [], [], []
+    without, with_, clients, cpu = [], [], [], []
     same = True
     for _ in range(pairs):  # in turn, so that load affects both alike
         a = _run(map_name, robots, hours, foxglove=False)
@@ -113,11 +120,13 @@ def case(map_name: str, robots: int, hours: float, pairs: int) -> dict:
         without.append(a["run_wall_s"])
         with_.append(b["run_wall_s"])
         clients.append((b["client_messages"], b["client_bytes"]))
+        cpu.append(b["cpu_s"] / a["cpu_s"])
         same = same and a["windows"] == b["windows"]
     ratios = [w / o for w, o in zip(with_, without)]
     return {"bench": "foxglove", "map": map_name, "robots": robots, "sim_hours": hours, "pairs": pairs,
             "run_wall_s_without": [round(x, 2) for x in without], "run_wall_s_with": [round(x, 2) for x in with_],
-            "with_over_without": round(statistics.median(ratios), 3),
+            "with_over_without": round(statistics.median(ratios), 3), "pair_ratios": [round(r, 3) for r in ratios],
+            "cpu_with_over_without": round(statistics.median(cpu), 3),
             "client_messages": [m for m, _ in clients], "client_mbytes": [round(b / 1e6, 2) for _, b in clients],
             "same_windows": same}
 
@@ -131,8 +140,8 @@ def paced(map_name: str, robots: int, hours: float, rtf: float) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--cases", default="MAP2:1600:0.5", help="lockstep cases, MAP:ROBOTS:HOURS,...")
-    ap.add_argument("--pairs", type=int, default=2)
+    ap.add_argument("--cases", default="MAP2:1600:2", help="lockstep cases, MAP:ROBOTS:HOURS,...")
+    ap.add_argument("--pairs", type=int, default=5)
     ap.add_argument("--rtf-case", default="MAP1:300:0.25:60", help="MAP:ROBOTS:HOURS:RTF, paced with a client")
     args = ap.parse_args(argv)
     for spec in args.cases.split(","):
