@@ -8,8 +8,8 @@ in turn, in one process of this script. One JSON line per case.
 (``run_wall_s``: from the start of sim time to its end) with the client to
 without, the median over ``--pairs`` pairs; the issue's target is at most
 1.05. ``cpu_with_over_without`` is the same ratio of the CPU time (user +
-system) of fc-run and every node, the bridge included (the client, in this
-process, is not): a figure that a noisy machine moves less. The rtf case
+system) of fc-run (its floor aging, identical in both, included) and every
+node, the bridge included (the client, in this process, is not): a figure that a noisy machine moves less. The rtf case
 runs paced (``--rtf``) with the client subscribed and reports ``pace``
 (sim seconds per wall second over the real-time factor: 1.0 keeps pace).
 The client counts the messages and bytes it received.

@@ -37,6 +37,10 @@ def to_ros(kind: int, native: object) -> ParameterValue | None:
                       ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_STRING)
     if scalar and isinstance(native, (list, dict)) or not scalar and not isinstance(native, list):
         return None
+    items = native if isinstance(native, list) else [native]
+    boolean = kind in (ParameterType.PARAMETER_BOOL, ParameterType.PARAMETER_BOOL_ARRAY)
+    if not boolean and any(isinstance(x, bool) for x in items):
+        return None  # a bool is an int to the field checks: true for an integer would go out as 1
     try:
         if kind == ParameterType.PARAMETER_DOUBLE and isinstance(native, (int, float)) \
                 and not isinstance(native, bool):

@@ -33,7 +33,7 @@ from rosgraph_msgs.msg import Clock
 
 from fc_bag.recorder import request_qos
 from fc_bag.ros_glue import import_type
-from fc_bag.schema import SchemaNotFoundError, message_definition
+from fc_bag.schema import message_definition
 from fc_foxglove.parameters import Parameters
 from fc_ros.launch import run_node, spin_events
 from fc_ros.params import ParamSpec, declare, values
@@ -95,24 +95,24 @@ class FoxgloveBridge(Node, ServerListener):
         offered = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
         if not offered:
             return  # looked at again once a publisher shows: its QoS (a history for late joiners) is needed
+        self._channels[topic] = None  # not looked at again, served or not
         try:
             msg_type = import_type(type_name)
             schema = foxglove.Schema(name=type_name, encoding="ros2msg",
                                      data=message_definition(type_name).encode())
-        except (ImportError, AttributeError, ValueError, SchemaNotFoundError) as err:
+            channel = foxglove.Channel(topic, schema=schema, message_encoding="cdr")
+            self.create_subscription(
+                msg_type, topic, functools.partial(self._forward, channel), request_qos(topic, offered), raw=True)
+        except Exception as err:  # noqa: BLE001 - a topic it cannot serve is skipped, the bridge goes on
             self.get_logger().warning(f"not serving {topic}: {err}")
-            self._channels[topic] = None
             return
-        channel = foxglove.Channel(topic, schema=schema, message_encoding="cdr")
         self._channels[topic] = channel
-        self.create_subscription(
-            msg_type, topic, functools.partial(self._forward, channel), request_qos(topic, offered), raw=True)
 
     def _forward(self, channel: foxglove.Channel, data: bytes) -> None:
         channel.log(data, log_time=self._sim_ns)
 
     def _on_clock(self, msg: Clock) -> None:
-        self._sim_ns = round(to_s(msg.clock) * 1e9)
+        self._sim_ns = max(0, round(to_s(msg.clock) * 1e9))  # log times are unsigned: none before the epoch
         self.server.broadcast_time(self._sim_ns)
 
     # --- parameters --------------------------------------------------------------

@@ -88,11 +88,14 @@ class Parameters:
                 return  # given up already, or a later set of the same parameter is in flight
             del self._sets[key]
             node, name, old = self._values[key]
-        (result,) = future.result().results
-        if result.successful:
+        answer = future.result()
+        results = list(answer.results) if answer is not None else []
+        if len(results) != 1:
+            self._refused(key, old, f"/{node}/set_parameters gave {len(results)} results for one set")
+        elif results[0].successful:
             self.update(node, [(name, value)], publish=True)
         else:
-            self._refused(key, old, result.reason or "refused")
+            self._refused(key, old, results[0].reason or "refused")
 
     def check(self) -> None:
         """Give up the sets unanswered for ``timeout_s()``."""

@@ -53,7 +53,8 @@ def isolated_env(domain_id: int | None = None) -> dict[str, str]:
     env["PYTHONUNBUFFERED"] = "1"
     if not any(env.get(name) for name in PROFILE_ENVS):
         env.update(dict.fromkeys(PROFILE_ENVS, str(DISCOVERY_PROFILE)))
-    env.setdefault(TRANSPORT_ENV, "UDPv4")
+    if not env.get(TRANSPORT_ENV):
+        env[TRANSPORT_ENV] = "UDPv4"
     return env
 
 

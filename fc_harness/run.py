@@ -34,7 +34,7 @@ from pathlib import Path
 
 from esc_tuner_node.tuned import DEFAULT_TUNED
 from fc_bag.reader import BagError
-from fc_harness.graph import PROFILE_ENVS, Graph, NodeDied, NodeProcess, Respawn, isolated_env
+from fc_harness.graph import PROFILE_ENVS, TRANSPORT_ENV, Graph, NodeDied, NodeProcess, Respawn, isolated_env
 from fc_harness.weights import WEIGHTS, WEIGHTS_HELP
 from fc_ros.time import to_s
 from fc_sim_node.config import SimConfig
@@ -577,7 +577,7 @@ def _main(argv) -> int:
     try:
         graph, config = build_graph(args, out)
         # this process's participants (domain check, progress) too
-        os.environ.update({name: graph.env[name] for name in PROFILE_ENVS if name in graph.env})
+        os.environ.update({name: graph.env[name] for name in (*PROFILE_ENVS, TRANSPORT_ENV) if name in graph.env})
         claim_domain(graph, chosen=args.domain_id is not None)
     except ValueError as err:
         print(f"fc-run: error: {err}", file=sys.stderr)

@@ -1,7 +1,8 @@
 """How the simulator node's run starts and ends, without ROS: resuming from
 a checkpoint file (and the tuned values a resumed node takes) or starting
 from an aged floor file, the start-up waits, and the run's summary. The
-node passes ROS's part (messages as bytes, its conditions as callables).
+node passes ROS's part (its last windows as ``fc_ros.history.History.encoded``
+gives them, its conditions as callables).
 """
 
 from __future__ import annotations

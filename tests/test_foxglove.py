@@ -50,6 +50,10 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+SUBSCRIBE_SETTLE_S = 0.3
+"""Wall seconds without an "Unknown channel ID" answer after which a subscription counts as taken."""
+
+
 class Client:
     """The test's Foxglove client: JSON operations out, server messages in."""
 
@@ -68,43 +72,65 @@ class Client:
         self.texts: list[dict] = []
         self.times: list[int] = []  # the server's time messages, ns
         self.asked: dict[int, int] = {}  # channel id -> subscription id
+        self._refusals = 0  # subscriptions the server said were to an unknown channel
 
     def send(self, op: dict) -> None:
         self.ws.send(json.dumps(op))
 
     def subscribe(self, sub_id: int, channel_id: int) -> None:
         """Subscribe, and again should the server say the channel is unknown: foxglove-sdk
-        0.30.3 can advertise a channel to a client before it takes subscriptions to it."""
+        0.30.3 can advertise a channel to a client before it takes subscriptions to it.
+        Returns once SUBSCRIBE_SETTLE_S has passed without that answer (the protocol
+        has no acknowledgement), so that what the test publishes next reaches the client."""
         self.asked[channel_id] = sub_id
         self.send({"op": "subscribe", "subscriptions": [{"id": sub_id, "channelId": channel_id}]})
+        refused = self._refusals
+        quiet_until = time.monotonic() + SUBSCRIBE_SETTLE_S
+        while time.monotonic() < quiet_until:
+            self.pump(lambda: True)  # read what has come, without waiting
+            if self._refusals != refused:  # asked again: wait anew
+                refused, quiet_until = self._refusals, time.monotonic() + SUBSCRIBE_SETTLE_S
+            time.sleep(0.02)
 
     def pump(self, until, timeout_s: float = 20.0):
         """Read server messages until ``until()`` is true; return it."""
         deadline = time.monotonic() + timeout_s
+        self._read_ready()
         while not (got := until()):
             assert time.monotonic() < deadline, \
                 f"timed out; frames by subscription {collections.Counter(f[0] for f in self.frames)}, " \
                 f"{len(self.times)} time messages; server said {[m.get('op') for m in self.texts[-20:]]}"
             try:
-                raw = self.ws.recv(timeout=0.2)
+                self._take(self.ws.recv(timeout=0.2))
             except TimeoutError:
                 continue
-            if isinstance(raw, bytes):
-                if raw[0] == 1:  # message data
-                    sub, log_time = struct.unpack_from("<IQ", raw, 1)
-                    self.frames.append((sub, log_time, raw[13:]))
-                elif raw[0] == 2:  # time
-                    self.times.append(struct.unpack_from("<Q", raw, 1)[0])
-                continue
-            msg = json.loads(raw)
-            self.texts.append(msg)
-            unknown = re.fullmatch(r"Unknown channel ID: (\d+)", msg.get("message", ""))
-            if msg.get("op") == "status" and unknown and int(unknown[1]) in self.asked:
-                time.sleep(0.05)
-                self.subscribe(self.asked[int(unknown[1])], int(unknown[1]))
-            if msg.get("op") == "advertise":
-                self.channels.update({c["topic"]: c for c in msg["channels"]})
         return got
+
+    def _read_ready(self) -> None:
+        """Take every server message already received, without waiting."""
+        while True:
+            try:
+                self._take(self.ws.recv(timeout=0))
+            except TimeoutError:
+                return
+
+    def _take(self, raw) -> None:
+        if isinstance(raw, bytes):
+            if raw[0] == 1:  # message data
+                sub, log_time = struct.unpack_from("<IQ", raw, 1)
+                self.frames.append((sub, log_time, raw[13:]))
+            elif raw[0] == 2:  # time
+                self.times.append(struct.unpack_from("<Q", raw, 1)[0])
+            return
+        msg = json.loads(raw)
+        self.texts.append(msg)
+        unknown = re.fullmatch(r"Unknown channel ID: (\d+)", msg.get("message", ""))
+        if msg.get("op") == "status" and unknown and int(unknown[1]) in self.asked:
+            self._refusals += 1
+            channel_id = int(unknown[1])
+            self.send({"op": "subscribe", "subscriptions": [{"id": self.asked[channel_id], "channelId": channel_id}]})
+        if msg.get("op") == "advertise":
+            self.channels.update({c["topic"]: c for c in msg["channels"]})
 
     def answer(self, op: str, request_id: str):
         return self.pump(lambda: next((m for m in self.texts if m.get("op") == op and m.get("id") == request_id),

@@ -82,6 +82,11 @@ def test_values_convert_both_ways_and_a_value_of_another_type_does_not_fit():
     assert to_ros(DOUBLE, "high") is None and to_ros(DOUBLE, True) is None
     assert to_ros(ParameterType.PARAMETER_INTEGER, "x") is None and to_ros(ParameterType.PARAMETER_STRING, 5) is None
     assert to_ros(ParameterType.PARAMETER_NOT_SET, 1) is None
+    # a bool is an int to the field checks: refused for integers, kept for bools
+    assert to_ros(ParameterType.PARAMETER_INTEGER, True) is None
+    assert to_ros(ParameterType.PARAMETER_INTEGER_ARRAY, [1, True]) is None
+    assert to_ros(ParameterType.PARAMETER_BOOL, True).bool_value is True
+    assert to_ros(ParameterType.PARAMETER_BOOL_ARRAY, [True, False]).bool_array_value == [True, False]
 
 
 def test_the_panel_gets_what_the_nodes_reported(panel):
@@ -110,6 +115,17 @@ def test_a_refused_set_sends_the_old_value_again_with_the_nodes_reason(panel):
     setter.sent[0].answer(False, "out of range")
     assert server.log == [("status", "/planner_node.gamma: out of range", None),
                           ("values", [("/planner_node.gamma", 8.0)])]
+
+
+def test_an_answer_without_one_result_is_a_refusal(panel):
+    params, setter, server, _ = panel
+    params.set(_gamma(5.0))
+    (sent,) = setter.sent
+    sent.response = SetParameters.Response(results=[])
+    for callback in sent.callbacks:
+        callback(sent)
+    assert server.log == [("status", "/planner_node.gamma: /planner_node/set_parameters gave 0 results for one set",
+                           None), ("values", [("/planner_node.gamma", 8.0)])]
 
 
 def test_what_cannot_be_sent_is_refused_at_once_with_the_requests_id(panel):
