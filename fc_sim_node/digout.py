@@ -25,7 +25,7 @@ from mypy_extensions import mypyc_attr
 
 from fc_digout.plan import FREE, Action, ActionType, DigoutRequest, Plan, PlannerUnavailable, PlanStatus, direct_lift
 from fc_sim_node.events import EventKind
-from fc_sim_node.fleet import AWAITING_CELL, NO_POD, NOT_STORED, RobotState, StationGoal
+from fc_sim_node.fleet import NOT_STORED, RobotState, StationGoal
 
 if TYPE_CHECKING:
     from fc_sim_node.events import EventQueue
@@ -352,7 +352,7 @@ class Digouts:
 
     def free_robot(self, r: int) -> None:
         """Robot ``r`` has nothing to do: give it to a plan waiting for crew, or park it."""
-        self._fleet.moving[r] = False
+        self._fleet.stop(r)
         if self.crew_waiters:
             run = self.crew_waiters[0]
             self._assign_crew(run, run.unassigned(), r)
@@ -501,21 +501,20 @@ class Digouts:
             if fleet.state[r] == _FETCH:
                 fleet.set_state(r, _IN_BLOCK, now)
             if t == LIFT:
-                fleet.pod[r] = p
+                fleet.lift(r, p)
             elif t == SLIDE:
                 occ[src], occ[dst] = FREE, p
                 st.pod_cell[p] = dst
-                fleet.xy[r] = self.floor.cell_xy(run.block, dst)
+                fleet.place(r, self.floor.cell_xy(run.block, dst))
             elif t == LOWER:
-                fleet.pod[r] = NO_POD
+                fleet.lower(r)
             else:
                 occ[src] = FREE
                 st.pod_block[p] = NOT_STORED
                 self._metrics.digs += 1
                 fleet.set_state(r, _DIG_TRIP, now)
                 run.crew_gone[i] = True
-                fleet.node[r] = st.home_node[run.block]
-                fleet.goal[r] = AWAITING_CELL
+                fleet.await_cell(r, st.home_node[run.block])
                 st.put_away(r, fleet.node[r], run.block, src)
         self._metrics.slides += sum(1 for m in step if m.action == SLIDE)
         st.reach[run.block] = None
@@ -542,11 +541,11 @@ class Digouts:
         for i, other in enumerate(run.crew):
             if i != run.target_crew and other is not None and not run.crew_gone[i] \
                     and fleet.state[other] in (_FETCH, _IN_BLOCK):
-                fleet.node[other] = st.home_node[b]
+                fleet.set_node(other, st.home_node[b])
                 self.free_robot(other)
-        fleet.node[r] = st.home_node[b]
+        fleet.set_node(r, st.home_node[b])
         fleet.set_state(r, _TO_STATION, now)
-        fleet.goal[r] = StationGoal(req)
+        fleet.send(r, StationGoal(req))
         self._lanes.leave_block(r, b, cell)
         if st.waiting:
             st.retry_waiting()

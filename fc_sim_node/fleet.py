@@ -151,6 +151,120 @@ class Fleet:
         self.state_counts[state] += 1
         self.state[r] = state
 
+    # -------------------------------------------------- state changes
+    # The sub-models change a robot's arrays only through these methods
+    # (tests/test_layering.py checks it); reads stay direct.
+
+    def stop(self, r: int) -> None:
+        """Robot ``r`` comes to a stop (the next segment starts from rest)."""
+        self.moving[r] = False
+
+    def turn(self, r: int, heading: int) -> None:
+        """Robot ``r`` now heads in lane direction ``heading``."""
+        self.heading[r] = heading
+
+    def wait(self, r: int) -> None:
+        """Robot ``r`` stops to wait (at a station's crossing)."""
+        self.waiting[r] = True
+        self.moving[r] = False
+
+    def wait_at_mouth(self, r: int) -> int:
+        """Robot ``r`` stops to wait at a segment mouth; returns the wait's token."""
+        self.waiting[r] = True
+        self.moving[r] = False
+        token = self.wait_token[r] + 1
+        self.wait_token[r] = token
+        return token
+
+    def stop_waiting(self, r: int) -> None:
+        """Robot ``r``'s wait is over."""
+        self.waiting[r] = False
+
+    def enter_segment(self, r: int, segment: Resource) -> None:
+        """Robot ``r`` holds lane ``segment`` and drives along it."""
+        self.hold[r] = segment
+        self.moving[r] = True
+
+    def leave_segment(self, r: int) -> None:
+        """Robot ``r`` no longer holds a lane segment."""
+        self.forced[r] = False
+        self.hold[r] = None
+
+    def force(self, r: int, forced: bool) -> None:
+        """Whether robot ``r`` holds its segment over capacity (deadlock back-off)."""
+        self.forced[r] = forced
+
+    def block(self, r: int) -> None:
+        """Robot ``r`` stands at a segment end behind a robot that has not left."""
+        self.blocked[r] = True
+        self.moving[r] = False
+
+    def unblock(self, r: int) -> None:
+        """Robot ``r`` is no longer blocked behind another."""
+        self.blocked[r] = False
+
+    def enter_space(self, r: int, space: Resource) -> None:
+        """Robot ``r`` holds a station's queue ``space``, not yet standing in it."""
+        self.hold[r] = space
+        self.arrived[r] = False
+
+    def free_space(self, r: int) -> None:
+        """Robot ``r`` no longer holds a station's queue space."""
+        self.hold[r] = None
+
+    def leave_queue(self, r: int) -> None:
+        """Robot ``r`` leaves a station's queue (sent to another station)."""
+        self.arrived[r] = False
+        self.hold[r] = None
+
+    def reach_station(self, r: int, xy: tuple[float, float]) -> None:
+        """Robot ``r`` stands at ``xy`` in its station's queue space."""
+        self.xy[r] = xy
+        self.moving[r] = False
+        self.arrived[r] = True
+
+    def arrive(self, r: int, node: int, xy: tuple[float, float]) -> None:
+        """Robot ``r`` is at ``xy``, its last crossing now ``node``."""
+        self.node[r] = node
+        self.xy[r] = xy
+
+    def set_node(self, r: int, node: int) -> None:
+        """Robot ``r``'s crossing (the one it leaves a block by, or parks at) is ``node``."""
+        self.node[r] = node
+
+    def place(self, r: int, xy: tuple[float, float]) -> None:
+        """Robot ``r`` is at ``xy`` (a cell of a block)."""
+        self.xy[r] = xy
+
+    def send(self, r: int, goal: Goal) -> None:
+        """Robot ``r``'s goal is now ``goal``."""
+        self.goal[r] = goal
+
+    def lift(self, r: int, pod: int) -> None:
+        """Robot ``r`` lifts ``pod``."""
+        self.pod[r] = pod
+
+    def lower(self, r: int) -> None:
+        """Robot ``r`` lowers its pod."""
+        self.pod[r] = NO_POD
+
+    def await_cell(self, r: int, node: int) -> None:
+        """Laden robot ``r``, leaving by crossing ``node``, waits for a put-away cell."""
+        self.node[r] = node
+        self.goal[r] = AWAITING_CELL
+
+    def picked(self, r: int, node: int) -> None:
+        """Robot ``r``'s pod is picked at the station at crossing ``node``: it waits for a put-away cell."""
+        self.arrived[r] = False
+        self.node[r] = node
+        self.goal[r] = AWAITING_CELL
+
+    def store(self, r: int, node: int) -> None:
+        """Robot ``r`` has lowered its pod into storage and is unladen at crossing ``node``."""
+        self.pod[r] = NO_POD
+        self.goal[r] = None
+        self.node[r] = node
+
     def park(self, r: int, now: float) -> None:
         """Robot ``r`` becomes idle at its crossing."""
         self.set_state(r, RobotState.IDLE, now)

@@ -86,9 +86,8 @@ class Lanes:
         if type(h) is not LaneSegment:
             self._stations.leave_space(r, h.index)
             return
-        fleet.forced[r] = False
+        fleet.leave_segment(r)
         self._metrics.lane_change(-1)
-        fleet.hold[r] = None
         users = h.users
         if users[0] == r:
             users.popleft()
@@ -107,12 +106,10 @@ class Lanes:
             self._enter(r, seg, cells, crossing)
             return
         fleet = self._fleet
-        fleet.waiting[r] = True
-        fleet.moving[r] = False
-        fleet.wait_token[r] += 1
+        token = fleet.wait_at_mouth(r)
         segment.waiters.append((r, cells, crossing))
         self._metrics.crossing_change(1)
-        self._events.push(self._events.now + self.deadlock_timeout_s, _WAIT_TIMEOUT, r, (seg, fleet.wait_token[r]))
+        self._events.push(self._events.now + self.deadlock_timeout_s, _WAIT_TIMEOUT, r, (seg, token))
 
     def _enter(self, r: int, seg: int, cells: int, crossing: bool) -> None:
         """Robot ``r`` enters ``seg``; one starting at a crossing waits until
@@ -131,17 +128,16 @@ class Lanes:
         if f.seg_dir[seg] != fleet.heading[r]:
             t += kin.turn_s
             from_stop = True
-            fleet.heading[r] = f.seg_dir[seg]
+            fleet.turn(r, f.seg_dir[seg])
         if from_stop:
             t += kin.accel_pen_s
         self.release_hold(r)
         segment = self.segments[seg]
-        fleet.hold[r] = segment
         segment.users.append(r)
         self._metrics.lane_change(1)
         end = max(now + t, segment.last_exit + kin.cell_s)
         segment.last_exit = end
-        fleet.moving[r] = True
+        fleet.enter_segment(r, segment)
         self._events.push(end, _SEG_END, r, seg)
 
     # ------------------------------------------------------------ events
@@ -153,7 +149,7 @@ class Lanes:
         while waiters and segment.has_room():
             r, cells, crossing = waiters.popleft()
             self._metrics.crossing_change(-1)
-            self._fleet.waiting[r] = False
+            self._fleet.stop_waiting(r)
             self._enter(r, seg, cells, crossing)
 
     def on_wait_timeout(self, r: int, info: tuple[int, int]) -> None:
@@ -167,10 +163,10 @@ class Lanes:
             if wr == r:
                 del segment.waiters[i]
                 self._metrics.crossing_change(-1)
-                fleet.waiting[r] = False
+                fleet.stop_waiting(r)
                 self._metrics.deadlock_recoveries += 1
                 self._enter(r, seg, cells, crossing)
-                fleet.forced[r] = len(segment.users) > segment.capacity
+                fleet.force(r, len(segment.users) > segment.capacity)
                 return
 
     def on_seg_end(self, r: int, seg: int) -> None:
@@ -181,8 +177,7 @@ class Lanes:
             return
         if self.segments[seg].users[0] != r:
             # Lanes are one robot wide: it waits behind the robot ahead.
-            self._fleet.blocked[r] = True
-            self._fleet.moving[r] = False
+            self._fleet.block(r)
             return
         self._at_node(r, seg)
 
@@ -190,7 +185,7 @@ class Lanes:
         fleet = self._fleet
         segment = self.segments[seg]
         if fleet.blocked[r] and fleet.hold[r] is segment and segment.users[0] == r:
-            fleet.blocked[r] = False
+            fleet.unblock(r)
             self._at_node(r, seg)
 
     # ------------------------------------------------------------ routing
@@ -205,21 +200,19 @@ class Lanes:
         if not self.unladen_in_lanes or fleet.node[r] == node:
             self._walk_in(r, node, xy, on_arrival)
             return
-        fleet.goal[r] = UnladenGoal(node, xy, on_arrival)
+        fleet.send(r, UnladenGoal(node, xy, on_arrival))
         self.depart_node(r)
 
     def _walk_in(self, r: int, node: int, xy: tuple[float, float], on_arrival: Callable[[int, float], None]) -> None:
         fleet = self._fleet
-        fleet.node[r] = node
         t = self._kin.walk_end(self._events.now, fleet.xy[r], xy)
-        fleet.xy[r] = xy
+        fleet.arrive(r, node, xy)
         on_arrival(r, t)
 
     def _at_node(self, r: int, seg: int) -> None:
         f = self.floor
         node = f.seg_dst[seg]
-        self._fleet.node[r] = node
-        self._fleet.xy[r] = f.node_xy[node]
+        self._fleet.arrive(r, node, f.node_xy[node])
         self.depart_node(r)
 
     def depart_node(self, r: int) -> None:
@@ -230,9 +223,9 @@ class Lanes:
         node, goal = fleet.node[r], fleet.goal[r]
         if type(goal) is UnladenGoal:
             if node == goal.node:
-                fleet.goal[r] = None
+                fleet.send(r, None)
                 self.release_hold(r)
-                fleet.moving[r] = False
+                fleet.stop(r)
                 self._walk_in(r, node, goal.xy, goal.on_arrival)
                 return
             seg = f.next_seg_table(goal.node)[node]
@@ -269,5 +262,5 @@ class Lanes:
         else:
             raise AssertionError(f"robot {r} leaves block {block} with no destination ({goal!r})")
         best = min(f.block_exits[block][cell], key=lambda e: (e.cells + f.pitch * f.hops(e.node, dest), e.node))
-        fleet.moving[r] = False
+        fleet.stop(r)
         self.request_segment(r, best.seg, best.cells, crossing=False)

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Protocol
 from mypy_extensions import mypyc_attr
 
 from fc_sim_node.events import EventKind
-from fc_sim_node.fleet import AWAITING_CELL, RobotState, StationGoal
+from fc_sim_node.fleet import RobotState, StationGoal
 from fc_sim_node.request import Request
 from fc_sim_node.resource import QueueSpace
 
@@ -206,12 +206,11 @@ class Stations:
         space.waiters.clear()
         now = self._events.now
         for r in leaving:
-            fleet.arrived[r] = False
-            fleet.hold[r] = None
+            fleet.leave_queue(r)
             fleet.set_state(r, RobotState.TO_STATION, now)
             self._lanes.depart_node(r)
         for r in waiters:
-            fleet.waiting[r] = False
+            fleet.stop_waiting(r)
             self._lanes.depart_node(r)
         self._admit(s)
 
@@ -227,8 +226,7 @@ class Stations:
         if self.space[s].admits():
             self._enter(r, s)
             return
-        self._fleet.waiting[r] = True
-        self._fleet.moving[r] = False
+        self._fleet.wait(r)
         self.space[s].waiters.append(r)
 
     def _admit(self, s: int) -> None:
@@ -236,15 +234,14 @@ class Stations:
         space = self.space[s]
         while space.waiters and space.has_room():
             r = space.waiters.popleft()
-            self._fleet.waiting[r] = False
+            self._fleet.stop_waiting(r)
             self._enter(r, s)
 
     def _enter(self, r: int, s: int) -> None:
         fleet = self._fleet
         self._lanes.release_hold(r)
-        fleet.hold[r] = self.space[s]
+        fleet.enter_space(r, self.space[s])
         self.space[s].users.append(r)
-        fleet.arrived[r] = False
         st = self.floor.stations[s]
         now = self._events.now
         fleet.set_state(r, RobotState.AT_STATION, now)
@@ -253,7 +250,7 @@ class Stations:
 
     def leave_space(self, r: int, s: int) -> None:
         """Robot ``r`` leaves station ``s``'s queue space: the next may enter."""
-        self._fleet.hold[r] = None
+        self._fleet.free_space(r)
         try:
             self.space[s].users.remove(r)
         except ValueError:
@@ -268,9 +265,7 @@ class Stations:
         if fleet.hold[r] is not self.space[s]:
             return  # sent elsewhere while approaching
         st = self.floor.stations[s]
-        fleet.xy[r] = (st.x, st.y)
-        fleet.moving[r] = False
-        fleet.arrived[r] = True
+        fleet.reach_station(r, (st.x, st.y))
         self._try_pick(s)
 
     def _try_pick(self, s: int) -> None:
@@ -316,11 +311,9 @@ class Stations:
         self.served[s] += 1
         self._metrics.retrieval_done(s, start, req)
         self._storage.pod_requested[req.pod] = False
-        fleet.arrived[r] = False
         fleet.set_state(r, RobotState.PUT_AWAY, now)
-        fleet.node[r] = self.floor.stations[s].node
         # It keeps its queue space until it enters a lane.
-        fleet.goal[r] = AWAITING_CELL
+        fleet.picked(r, self.floor.stations[s].node)
         self._storage.put_away(r, fleet.node[r])
         self._try_pick(s)
 

@@ -26,7 +26,7 @@ from mypy_extensions import mypyc_attr
 
 from fc_digout.plan import FREE
 from fc_sim_node.events import EventKind
-from fc_sim_node.fleet import NO_POD, NOT_STORED, RobotState, StoreGoal
+from fc_sim_node.fleet import NOT_STORED, RobotState, StoreGoal
 
 if TYPE_CHECKING:
     from fc_sim_node.events import EventQueue
@@ -253,7 +253,7 @@ class Storage:
         if goal is None:
             self.waiting.append(_WaitingPutAway(r, from_node, from_block, from_cell))
             return
-        self._fleet.goal[r] = goal
+        self._fleet.send(r, goal)
         if from_block is None or from_cell is None:
             self._lanes.depart_node(r)
         else:
@@ -275,14 +275,14 @@ class Storage:
         self._lanes.release_hold(r)
         lower_s = kin.accel_pen_s + kin.turn_s + kin.lower_s
         if not goal.shift:
-            fleet.xy[r] = self.floor.cell_xy(goal.block, goal.cell)
+            fleet.place(r, self.floor.cell_xy(goal.block, goal.cell))
             if goal.path:
                 lower_s += walk_s(goal.path, kin)
             self._events.push(self._events.now + lower_s, _STORED, r, 0)
             return
         # Each inward shift is a lift, a slide and a lower in the block.
         shifts_s = (len(goal.shift) - 1) * (kin.lift_s + kin.slide_s + kin.lower_s)
-        fleet.xy[r] = self.floor.cell_xy(goal.block, goal.shift[-1])
+        fleet.place(r, self.floor.cell_xy(goal.block, goal.shift[-1]))
         if self.shuffle_helpers:
             h = fleet.take_idle(self.home_node[goal.block])
             if h >= 0:
@@ -319,9 +319,7 @@ class Storage:
         self.pod_block[pod], self.pod_cell[pod] = b, cell
         self.inbound[b] -= 1
         self.reach[b] = None
-        fleet.pod[r] = NO_POD
-        fleet.goal[r] = None
-        fleet.node[r] = self.home_node[b]
+        fleet.store(r, self.home_node[b])
         self._digouts.free_robot(r)
         if goal.helper >= 0:
             self._digouts.free_robot(goal.helper)

@@ -81,3 +81,86 @@ def test_the_simulator_nodes_run_is_plain_python():
                      else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
             ros = [n for n in names if n.split(".")[0] == "rclpy" or n.split(".")[0].endswith("_msgs")]
             assert not ros, f"{module} imports {ros}"
+
+
+FLEET_WRITERS = ("digout", "lanes", "stations", "storage", "metrics")
+_MUTATORS = {"append", "appendleft", "pop", "popleft", "remove", "extend", "insert", "clear", "update", "sort"}
+
+
+def _fleet_writes(source: str) -> list[int]:
+    """Lines where ``source`` changes the fleet's state other than by a method of ``Fleet``.
+
+    The fleet is ``self._fleet``, a name ``fleet`` or a name bound to either
+    (``f, fleet = self.floor, self._fleet`` too); an alias of one of its
+    arrays is a name bound to an attribute of it. A write is an (augmented)
+    assignment or ``del`` into an attribute of the fleet, into a subscript of
+    one or of an alias, or an in-place list method called on one."""
+    tree = ast.parse(source)
+    fleet_names, aliases = {"fleet"}, set()
+
+    def is_fleet(e: ast.expr) -> bool:
+        return ((isinstance(e, ast.Attribute) and e.attr == "_fleet")
+                or (isinstance(e, ast.Name) and e.id in fleet_names))
+
+    def is_array(e: ast.expr) -> bool:
+        if isinstance(e, ast.Subscript):   # fleet.idle_at[n] is a list of the fleet's too
+            e = e.value
+        return (isinstance(e, ast.Attribute) and is_fleet(e.value)) or (isinstance(e, ast.Name) and e.id in aliases)
+
+    for _ in range(2):   # bindings, then bindings of bindings
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Assign):
+                for target in node.targets:
+                    pairs = (zip(target.elts, node.value.elts)
+                             if isinstance(target, ast.Tuple) and isinstance(node.value, ast.Tuple)
+                             else [(target, node.value)])
+                    for t, v in pairs:
+                        if isinstance(t, ast.Name):
+                            if is_fleet(v):
+                                fleet_names.add(t.id)
+                            elif is_array(v):
+                                aliases.add(t.id)
+    lines = []
+    for node in ast.walk(tree):
+        targets: list[ast.expr] = []
+        if isinstance(node, ast.Assign):
+            targets = [t for tt in node.targets for t in (tt.elts if isinstance(tt, ast.Tuple) else [tt])]
+        elif isinstance(node, (ast.AugAssign, ast.AnnAssign)):
+            targets = [node.target]
+        elif isinstance(node, ast.Delete):
+            targets = node.targets
+        elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+              and node.func.attr in _MUTATORS and is_array(node.func.value)):
+            lines.append(node.lineno)
+        for t in targets:
+            if ((isinstance(t, ast.Subscript) and is_array(t.value))
+                    or (isinstance(t, ast.Attribute) and is_fleet(t.value))):
+                lines.append(t.lineno)
+    return sorted(lines)
+
+
+def test_the_fleet_write_check_finds_writes():
+    src = """
+class A:
+    def m(self, r):
+        self._fleet.pod[r] = 3
+        f, fleet, kin = self.floor, self._fleet, self._kin
+        fleet.wait_token[r] += 1
+        fl = fleet
+        fl.xy[r], x = (0.0, 0.0), 1
+        moving = fl.moving
+        moving[r] = True
+        fleet.idle_count = 0
+        fleet.idle_at[r].append(r)
+        fleet.set_state(r, 0, 0.0)
+        y = fleet.pod[r]
+        other.pod[r] = 1
+"""
+    assert _fleet_writes(src) == [4, 6, 8, 10, 11, 12]
+
+
+@pytest.mark.parametrize("module", FLEET_WRITERS)
+def test_sub_models_change_the_fleet_only_through_its_methods(module):
+    path = ROOT / "fc_sim_node" / f"{module}.py"
+    lines = _fleet_writes(path.read_text())
+    assert not lines, f"fc_sim_node/{module}.py writes the fleet's arrays directly at lines {lines}: use a Fleet method"
