@@ -19,9 +19,10 @@ def load(path: str | Path, method: str, tuned: list[str]) -> tuple[Tuner, list[s
     ignored. OSError for a file that cannot be read, ValueError for one that
     is not such a state."""
     saved = json.loads(Path(path).read_text())
+    sent: object = []
     if isinstance(saved, dict):
         saved.pop("published", None)
-    sent = saved.pop("sent", []) if isinstance(saved, dict) else []
+        sent = saved.pop("sent", [])
     tuner = tuner_from_dict(saved, method, tuned)
     if not (isinstance(sent, list) and all(isinstance(m, str) for m in sent)):
         raise ValueError("sent must be a list of strings (serialized /esc/state messages, base64)")

@@ -83,7 +83,7 @@ class Client:
         Returns once SUBSCRIBE_SETTLE_S has passed without that answer (the protocol
         has no acknowledgement), so that what the test publishes next reaches the client."""
         self.asked[channel_id] = sub_id
-        self.send({"op": "subscribe", "subscriptions": [{"id": sub_id, "channelId": channel_id}]})
+        self._ask(channel_id)
         refused = self._refusals
         quiet_until = time.monotonic() + SUBSCRIBE_SETTLE_S
         while time.monotonic() < quiet_until:
@@ -91,6 +91,9 @@ class Client:
             if self._refusals != refused:  # asked again: wait anew
                 refused, quiet_until = self._refusals, time.monotonic() + SUBSCRIBE_SETTLE_S
             time.sleep(0.02)
+
+    def _ask(self, channel_id: int) -> None:
+        self.send({"op": "subscribe", "subscriptions": [{"id": self.asked[channel_id], "channelId": channel_id}]})
 
     def pump(self, until, timeout_s: float = 20.0):
         """Read server messages until ``until()`` is true; return it."""
@@ -127,8 +130,7 @@ class Client:
         unknown = re.fullmatch(r"Unknown channel ID: (\d+)", msg.get("message", ""))
         if msg.get("op") == "status" and unknown and int(unknown[1]) in self.asked:
             self._refusals += 1
-            channel_id = int(unknown[1])
-            self.send({"op": "subscribe", "subscriptions": [{"id": self.asked[channel_id], "channelId": channel_id}]})
+            self._ask(int(unknown[1]))
         if msg.get("op") == "advertise":
             self.channels.update({c["topic"]: c for c in msg["channels"]})
 
